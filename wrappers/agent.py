@@ -1,0 +1,299 @@
+"""FalconActionChunkWrapper: a chunked diffusion policy as a Gymnasium agent, with Falcon's reuse."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from .buffer import LatentBuffer
+from .falcon import FalconConfig, chunk_distance, select_start, shift_latents, tweedie
+from .protocol import FalconInputError, PolicySpec
+from .sampling import denoise, predict_noise_checked
+from .solvers import Solver, make_solver
+
+_FALCON_SEED_SALT = 0x5DEECE66D
+
+
+def _generator(seed: int | None) -> torch.Generator:
+    g = torch.Generator()
+    if seed is None:
+        g.seed()
+    else:
+        g.manual_seed(int(seed) % (2**63))
+    return g
+
+
+@dataclass
+class _EnvState:
+    """Everything one env's agent remembers between steps; cleared by reset."""
+
+    noise_gen: torch.Generator
+    falcon_gen: torch.Generator
+    buffer: LatentBuffer | None
+    queue: np.ndarray
+    queue_pos: int
+    t: int = 0
+    decisions: int = 0
+    reference: torch.Tensor | None = None
+    fresh: bool = True
+    extra: dict = field(default_factory=dict)
+
+
+class FalconActionChunkWrapper:
+    """Turn a chunked diffusion policy into a Gymnasium agent that acts one env step at a time.
+
+    It keeps the last T_o observations (padded at reset by repeating the first), the queue of T_a
+    actions to execute, the previous chunk's unexecuted tail (the reference) and, with ``falcon``, the
+    latent buffer. A decision runs every T_a steps. ``act`` takes one observation [D_o] or a batch
+    [N, D_o] from a vector env (separate state per env, one batched network call per solver step for
+    the envs that decide together). Falcon off, or ``delta=1``, samples exactly as the plain solver.
+
+    Example::
+
+        import gymnasium as gym
+        agent = FalconActionChunkWrapper(policy, solver="ddim", num_inference_steps=16,
+                                         falcon=FalconConfig(epsilon=0.05, k_min=10), seed=0)
+        env = gym.make("falcon/PushT-v0", obs_type="keypoints")
+        obs, info = env.reset(seed=100000)
+        agent.reset()
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+            done = terminated or truncated
+        mean_nfe = np.mean([d["nfe"] for d in agent.decision_stats])
+    """
+
+    def __init__(self, policy: Any, solver: str | Solver = "ddpm", num_inference_steps: int | None = None,
+                 falcon: FalconConfig | None = None, seed: int | None = None, device: str | torch.device = "cpu",
+                 solver_options: dict | None = None) -> None:
+        self.policy = policy
+        self.spec = PolicySpec.of(policy)
+        if isinstance(solver, Solver):
+            self.solver = solver
+        else:
+            options = {"clip_sample": self.spec.clip_sample, **self.spec.scheduler_config, **(solver_options or {})}
+            self.solver = make_solver(solver, policy.alphas_cumprod, num_inference_steps, **options)
+        if falcon is not None and not isinstance(falcon, FalconConfig):
+            raise FalconInputError(f"falcon must be a FalconConfig or None, got {type(falcon).__name__}")
+        self.falcon = falcon
+        self.seed = seed
+        self.device = torch.device(device)
+        self.num_envs: int | None = None
+        self.decision_stats: list[dict] = []
+        self._envs: list[_EnvState] = []
+        self._pending_seed: int | Sequence[int] | None = seed
+        self._hist = torch.empty(0)
+        clip = self.solver.clip_sample_range if self.spec.clip_sample else None
+        self._tweedie_clip = clip
+        self._overlap = self.spec.horizon - self.spec.action_steps
+
+    # ------------------------------------------------------------------ state
+    def reset(self, seed: int | Sequence[int] | None = None, env_ids: Sequence[int] | None = None) -> None:
+        """Forget history, queue, reference and buffer (of all envs, or of ``env_ids``).
+
+        ``seed``: an int (env ``i`` of the batch gets ``seed + i``) or one seed per reset env; None
+        keeps each env's random streams going.
+        """
+        if self.num_envs is None:
+            if env_ids is not None:
+                raise FalconInputError("reset(env_ids=...) needs a first act() to fix the number of envs")
+            self._pending_seed = seed if seed is not None else self._pending_seed
+            return
+        ids = list(range(self.num_envs)) if env_ids is None else [int(i) for i in env_ids]
+        if any(not 0 <= i < self.num_envs for i in ids):
+            raise FalconInputError(f"env_ids must lie in [0, {self.num_envs}), got {ids}")
+        seeds = self._expand_seeds(seed, len(ids))
+        for i, s in zip(ids, seeds, strict=True):
+            self._envs[i] = self._new_env(s, self._envs[i] if s is None else None)
+
+    def _expand_seeds(self, seed: int | Sequence[int] | None, n: int) -> list[int | None]:
+        if seed is None:
+            return [None] * n
+        if isinstance(seed, int | np.integer):
+            return [int(seed) + i for i in range(n)]
+        seeds = [int(s) for s in seed]
+        if len(seeds) != n:
+            raise FalconInputError(f"expected {n} seeds (one per reset env), got {len(seeds)}")
+        return seeds
+
+    def _new_env(self, seed: int | None, keep: _EnvState | None = None) -> _EnvState:
+        spec = self.spec
+        buffer = LatentBuffer(self.falcon.buffer_size, spec.horizon, spec.latent_dim) if self.falcon else None
+        if keep is not None:  # reset without a seed: streams continue
+            noise_gen, falcon_gen = keep.noise_gen, keep.falcon_gen
+        else:
+            noise_gen = _generator(seed)
+            falcon_gen = _generator(None if seed is None else seed * 2654435761 + _FALCON_SEED_SALT)
+        queue = np.zeros((spec.action_steps, spec.action_dim), dtype=np.float32)
+        return _EnvState(noise_gen, falcon_gen, buffer, queue, queue_pos=spec.action_steps)
+
+    def _init_envs(self, n: int) -> None:
+        self.num_envs = n
+        self._envs = [self._new_env(s) for s in self._expand_seeds(self._pending_seed, n)]
+        self._hist = torch.zeros((n, self.spec.obs_steps, self.spec.obs_dim))
+
+    @property
+    def buffer_bytes(self) -> int:
+        """Memory held by all latent buffers (bytes)."""
+        return sum(e.buffer.nbytes for e in self._envs if e.buffer is not None)
+
+    # ------------------------------------------------------------------ acting
+    def act(self, obs: np.ndarray | Sequence[float] | torch.Tensor) -> np.ndarray:
+        """Return the action for ONE env step: [D_a] for obs [D_o], or [N, D_a] for a batch [N, D_o]."""
+        arr = self._check_obs(obs)
+        single = arr.ndim == 1
+        arr = arr[None] if single else arr
+        if self.num_envs is None:
+            self._init_envs(arr.shape[0])
+        elif arr.shape[0] != self.num_envs:
+            raise FalconInputError(f"expected a batch of {self.num_envs} observations (as at the first act), "
+                                   f"got {arr.shape[0]}; call reset() on a new wrapper for another batch size")
+        with torch.inference_mode():
+            self._push_obs(torch.from_numpy(arr))
+            deciding = [i for i, e in enumerate(self._envs) if e.queue_pos >= self.spec.action_steps]
+            if deciding:
+                self._decide(deciding)
+            out = np.empty((arr.shape[0], self.spec.action_dim), dtype=np.float32)
+            for i, e in enumerate(self._envs):
+                out[i] = e.queue[e.queue_pos]
+                e.queue_pos += 1
+                e.t += 1
+        return out[0] if single else out
+
+    def _check_obs(self, obs: Any) -> np.ndarray:
+        d = self.spec.obs_dim
+        arr = obs.detach().cpu().numpy() if isinstance(obs, torch.Tensor) else np.asarray(obs)
+        if arr.dtype == object or not np.issubdtype(arr.dtype, np.number):
+            raise FalconInputError(f"obs must be numeric, got dtype {arr.dtype}")
+        arr = arr.astype(np.float32, copy=False)
+        if not (arr.ndim == 1 and arr.shape[0] == d) and not (arr.ndim == 2 and arr.shape[1] == d):
+            raise FalconInputError(f"expected obs of shape ({d},) or (N, {d}) (policy obs_dim={d}), "
+                                   f"got {arr.shape}")
+        if not np.isfinite(arr).all():
+            bad = np.argwhere(~np.isfinite(arr))[:4].tolist()
+            raise FalconInputError(f"obs contains non-finite values (NaN/inf) at indices {bad}")
+        return arr
+
+    def _push_obs(self, raw: torch.Tensor) -> None:
+        norm = self.policy.normalize_obs(raw)
+        if not isinstance(norm, torch.Tensor) or norm.shape != raw.shape:
+            got = tuple(norm.shape) if isinstance(norm, torch.Tensor) else type(norm).__name__
+            raise FalconInputError(f"normalize_obs must keep the shape {tuple(raw.shape)}, got {got}")
+        norm = norm.to(torch.float32)
+        self._hist = torch.cat([self._hist[:, 1:], norm[:, None]], dim=1)
+        for i, e in enumerate(self._envs):
+            if e.fresh:
+                self._hist[i] = norm[i]
+                e.fresh = False
+
+    def _noise(self, env: _EnvState) -> torch.Tensor:
+        return torch.randn((self.spec.horizon, self.spec.latent_dim), generator=env.noise_gen)
+
+    # ------------------------------------------------------------------ one decision
+    def _decide(self, rows: list[int]) -> None:
+        t0 = time.perf_counter()
+        spec, solver, cfg = self.spec, self.solver, self.falcon
+        n, m = len(rows), solver.num_steps
+        envs = [self._envs[r] for r in rows]
+        obs = self._hist[rows]
+        start = torch.full((n,), m, dtype=torch.long)
+        x = torch.empty((n, spec.horizon, spec.latent_dim))
+        stats = [self._blank_stats(r, e, cfg is not None) for r, e in zip(rows, envs, strict=True)]
+
+        scored: list[int] = []
+        if cfg is not None:
+            for j, e in enumerate(envs):
+                explore = cfg.delta > 0 and float(torch.rand((), generator=e.falcon_gen)) < cfg.delta
+                stats[j]["explored"] = explore or e.reference is None
+                if not stats[j]["explored"]:
+                    scored.append(j)
+        picked = self._score_and_select(scored, envs, obs, stats) if scored else {}
+        for j, e in enumerate(envs):
+            if j in picked:
+                x[j], start[j] = picked[j]
+            else:
+                x[j] = self._noise(e)
+
+        record = record_tail = None
+        if cfg is not None:
+            record = torch.empty((n, m, spec.horizon, spec.latent_dim))
+            record_tail = torch.empty((n, m, spec.latent_dim))
+        clean = denoise(self, solver, obs, x, start, lambda rr: torch.stack([self._noise(envs[int(r)]) for r in rr]),
+                        record, record_tail)
+
+        actions = clean[:, spec.action_start: spec.action_start + spec.action_steps, : spec.action_dim]
+        actions = self.policy.unnormalize_action(actions).to(torch.float32).cpu().numpy()
+        latency = (time.perf_counter() - t0) * 1e3
+        for j, e in enumerate(envs):
+            s = int(start[j])
+            if cfg is not None:
+                grid = torch.arange(1, s + 1)
+                e.buffer.insert(record[j, :s], grid, solver.timestep_at(grid), record_tail[j, :s], e.t)
+            e.reference = clean[j, spec.action_steps:, : spec.action_dim].clone()
+            e.queue[:] = actions[j]
+            e.queue_pos = 0
+            e.decisions += 1
+            st = stats[j]
+            st.update(nfe_denoise=s, start_index=s, start_timestep=int(solver.timestep_at(start[j:j + 1])[0]),
+                      latency_ms=latency, batch_envs=n)
+            st["nfe"] = st["nfe_denoise"] + st["nfe_score"]
+            self.decision_stats.append(st)
+
+    def _blank_stats(self, row: int, env: _EnvState, falcon_on: bool) -> dict:
+        return {"env": row, "step": env.t, "decision": env.decisions, "nfe": 0, "nfe_denoise": 0, "nfe_score": 0,
+                "score_batch": 0, "start_index": 0, "start_timestep": 0, "source_step": None, "explored": falcon_on,
+                "empty_candidates": False, "candidates": 0, "min_distance": None, "latency_ms": 0.0}
+
+    def _score_and_select(self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor,
+                          stats: list[dict]) -> dict[int, tuple[torch.Tensor, int]]:
+        """Score every eligible buffered latent of the ``scored`` envs in ONE network call; pick starts."""
+        cfg, spec = self.falcon, self.spec
+        parts, owners = [], []
+        for j in scored:
+            e = envs[j]
+            b = e.buffer
+            keep = torch.nonzero(b.timestep >= cfg.k_min).flatten()
+            if len(keep) == 0:
+                stats[j]["empty_candidates"] = True
+                continue
+            lat, ts, gi = b.latents[keep], b.timestep[keep], b.grid_index[keep]
+            ab = self.solver.alphas_cumprod[ts]
+            if cfg.shift:
+                lat = shift_latents(lat, b.tail[keep], ab, e.t - b.step[keep], e.falcon_gen)
+            parts.append((j, lat, ts, gi, ab, b.step[keep]))
+            owners.append(torch.full((len(keep),), j, dtype=torch.long))
+        if not parts:
+            return {}
+        lat = torch.cat([p[1] for p in parts]) if len(parts) > 1 else parts[0][1]
+        ts = torch.cat([p[2] for p in parts]) if len(parts) > 1 else parts[0][2]
+        ab = torch.cat([p[4] for p in parts]) if len(parts) > 1 else parts[0][4]
+        owner = torch.cat(owners) if len(owners) > 1 else owners[0]
+        eps = predict_noise_checked(self, obs[owner], lat, ts)
+        est = tweedie(lat, eps, ab, self._tweedie_clip)[:, : self._overlap, : spec.action_dim]
+        picked: dict[int, tuple[torch.Tensor, int]] = {}
+        offset = 0
+        for j, plat, pts, pgi, _, pstep in parts:
+            k = len(pts)
+            d = chunk_distance(est[offset: offset + k], envs[j].reference, cfg.dist)
+            offset += k
+            choice, ncand = select_start(d, pts, cfg.epsilon, cfg.kappa, envs[j].falcon_gen)
+            st = stats[j]
+            st.update(nfe_score=1, score_batch=k, candidates=ncand, min_distance=float(d.min()),
+                      score_call_batch=len(ts), empty_candidates=choice is None)
+            if choice is not None:
+                picked[j] = (plat[choice], int(pgi[choice]))
+                st["source_step"] = int(pstep[choice])
+        return picked
+
+    # the wrapper passes itself to `denoise` so the network runs on `device`
+    def predict_noise(self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:
+        """Run the policy's noise predictor on ``device`` (bookkeeping stays on the CPU)."""
+        if self.device.type == "cpu":
+            return self.policy.predict_noise(obs, latents, timesteps)
+        d = self.device
+        return self.policy.predict_noise(obs.to(d), latents.to(d), timesteps.to(d)).cpu()

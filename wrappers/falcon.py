@@ -1,0 +1,93 @@
+"""Falcon's selection of a partially denoised start: Tweedie scoring, thresholding, temperature softmax."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class FalconConfig:
+    """Falcon's parameters (FALCON_SPEC.md).
+
+    - ``epsilon``: distance threshold for a buffered latent to become a candidate.
+    - ``delta``: exploration rate, the chance of a fresh full chain from Gaussian noise.
+    - ``k_min``: only latents at train timestep ``>= k_min`` are scored.
+    - ``buffer_size``: latents kept per env (|B|).
+    - ``kappa``: temperature of ``P(x) ~ exp(-k(x) / kappa)`` over candidates (0 = greedy lowest k).
+    - ``dist``: ``"rms"`` (root mean square over the overlap, default) or ``"l2"`` (the paper's norm).
+    - ``shift``: this project's time-aligned reuse (off by default, the paper's scheme).
+
+    Example::
+
+        >>> FalconConfig(epsilon=0.03, delta=0.1, k_min=20).buffer_size
+        50
+    """
+
+    epsilon: float = 0.05
+    delta: float = 0.1
+    k_min: int = 10
+    buffer_size: int = 50
+    kappa: float = 1.0
+    dist: str = "rms"
+    shift: bool = False
+
+    def __post_init__(self) -> None:
+        if self.epsilon < 0 or not 0 <= self.delta <= 1 or self.kappa < 0 or self.buffer_size < 1:
+            raise ValueError(f"invalid FalconConfig {self}: need epsilon >= 0, 0 <= delta <= 1, kappa >= 0, "
+                             "buffer_size >= 1")
+        if self.dist not in ("rms", "l2"):
+            raise ValueError(f"dist must be 'rms' or 'l2', got {self.dist!r}")
+
+    def to_dict(self) -> dict:
+        """Plain dict, for result files."""
+        return asdict(self)
+
+
+def tweedie(latents: torch.Tensor, eps: torch.Tensor, alpha_bar: torch.Tensor, clip: float | None) -> torch.Tensor:
+    """One-step estimate of the clean chunk: ``(x - sqrt(1 - abar) eps) / sqrt(abar)``, clipped like samples."""
+    ab = alpha_bar[:, None, None]
+    x0 = (latents - (1 - ab).sqrt() * eps) / ab.sqrt()
+    return x0.clamp(-clip, clip) if clip is not None else x0
+
+
+def chunk_distance(estimate: torch.Tensor, reference: torch.Tensor, dist: str = "rms") -> torch.Tensor:
+    """Distance [E] between estimates [E, n, D] and one reference [n, D] (rms over elements, or l2)."""
+    sq = (estimate - reference).square().flatten(1)
+    return sq.mean(1).sqrt() if dist == "rms" else sq.sum(1).sqrt()
+
+
+def shift_latents(latents: torch.Tensor, tail: torch.Tensor, alpha_bar: torch.Tensor, shift: torch.Tensor,
+                  generator: torch.Generator | None = None) -> torch.Tensor:
+    """Move each latent [E, T_p, L] forward by ``shift`` [E] positions, filling the freed tail with a noisy
+    held action ``sqrt(abar) * tail + sqrt(1 - abar) * z`` (a valid latent of the shifted clean chunk)."""
+    e, horizon, _ = latents.shape
+    pos = torch.arange(horizon)[None, :] + shift[:, None]
+    inside = pos < horizon
+    moved = torch.gather(latents, 1, pos.clamp(max=horizon - 1)[:, :, None].expand_as(latents))
+    ab = alpha_bar[:, None, None]
+    z = torch.randn(latents.shape, generator=generator)
+    fill = ab.sqrt() * tail[:, None, :] + (1 - ab).sqrt() * z
+    return torch.where(inside[:, :, None], moved, fill)
+
+
+def select_start(distance: torch.Tensor, timestep: torch.Tensor, epsilon: float, kappa: float,
+                 generator: torch.Generator | None = None) -> tuple[int | None, int]:
+    """Pick one candidate (``distance < epsilon``) with ``P ~ exp(-timestep / kappa)`` over candidates only.
+
+    Returns (index into the scored entries or None when no candidate, number of candidates).
+    """
+    cand = torch.nonzero(distance < epsilon).flatten()
+    n = len(cand)
+    if n == 0:
+        return None, 0
+    if n == 1:
+        return int(cand[0]), 1
+    k = timestep[cand].to(torch.float64)
+    if kappa == 0:
+        weights = (k == k.min()).to(torch.float64)
+    else:
+        weights = torch.exp(-(k - k.min()) / kappa)
+    pick = torch.multinomial(weights, 1, generator=generator)
+    return int(cand[pick]), n

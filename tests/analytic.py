@@ -21,8 +21,14 @@ class GaussianChunkPolicy:
     obs_dim = 2
     clip_sample = False
 
-    def __init__(self, action_dim: int = 2, sd_offset: float = 0.25, sd_iid: float = 0.02,
-                 mode_offsets: tuple[float, ...] = (0.0,), num_train_timesteps: int = 100) -> None:
+    def __init__(
+        self,
+        action_dim: int = 2,
+        sd_offset: float = 0.25,
+        sd_iid: float = 0.02,
+        mode_offsets: tuple[float, ...] = (0.0,),
+        num_train_timesteps: int = 100,
+    ) -> None:
         self.action_dim = action_dim
         self.alphas_cumprod = make_alphas_cumprod(num_train_timesteps, "squaredcos_cap_v2").to(torch.float64)
         t, d = self.horizon, action_dim
@@ -83,6 +89,6 @@ class GaussianChunkPolicy:
         return out.reshape(latents.shape)
 
 
-def smooth_stream(steps: int, p0: float = -0.2, v: float = 0.002) -> list[list[float]]:
+def smooth_stream(steps: int, p0: float = -0.2, v: float = 0.0005) -> list[list[float]]:
     """A smoothly moving observation stream [p_t, v] for ``steps`` env steps."""
     return [[p0 + v * t, v] for t in range(steps)]

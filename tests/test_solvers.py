@@ -24,8 +24,11 @@ def test_alphas_cumprod_match_diffusers(schedule):
 @pytest.mark.parametrize("spacing", ["leading", "trailing", "linspace"])
 @pytest.mark.parametrize("steps", [1, 3, 10, 16, 33, 100])
 def test_timestep_grids_match_diffusers(spacing, steps):
-    for cls, ours in [(DDPMScheduler, ddpm_ddim_timesteps), (DDIMScheduler, ddpm_ddim_timesteps),
-                      (DPMSolverMultistepScheduler, dpm_timesteps)]:
+    for cls, ours in [
+        (DDPMScheduler, ddpm_ddim_timesteps),
+        (DDIMScheduler, ddpm_ddim_timesteps),
+        (DPMSolverMultistepScheduler, dpm_timesteps),
+    ]:
         s = cls(num_train_timesteps=100, timestep_spacing=spacing, steps_offset=1 if spacing == "leading" else 0)
         s.set_timesteps(steps)
         assert np.array_equal(ours(100, steps, spacing, s.config.steps_offset), s.timesteps.numpy()), cls.__name__
@@ -50,8 +53,7 @@ CASES = [
     ("dpmsolver++", DPMSolverMultistepScheduler, {}, 16),
     ("dpmsolver++", DPMSolverMultistepScheduler, {}, 10),
     ("dpmsolver++", DPMSolverMultistepScheduler, {"timestep_spacing": "trailing"}, 16),
-    ("dpmsolver++", DPMSolverMultistepScheduler, {"timestep_spacing": "leading", "final_sigmas_type": "sigma_min"},
-     12),
+    ("dpmsolver++", DPMSolverMultistepScheduler, {"timestep_spacing": "leading", "final_sigmas_type": "sigma_min"}, 12),
 ]
 
 
@@ -94,8 +96,14 @@ def test_mixed_grid_indices_equal_separate_runs(name):
     batched = denoise(policy, solver, obs, x, start, noise_fn)
     for b in range(4):
         g = torch.Generator().manual_seed(b)
-        alone = denoise(policy, solver, obs[b:b + 1], x[b:b + 1], start[b:b + 1],
-                        lambda rows, g=g: torch.randn(len(rows), 16, 2, generator=g))
+        alone = denoise(
+            policy,
+            solver,
+            obs[b : b + 1],
+            x[b : b + 1],
+            start[b : b + 1],
+            lambda rows, g=g: torch.randn(len(rows), 16, 2, generator=g),
+        )
         assert torch.allclose(batched[b], alone[0], atol=1e-6), b
 
 

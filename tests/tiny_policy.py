@@ -27,9 +27,19 @@ class TinyNet(nn.Module):
 class TinyPolicy:
     """Protocol-following policy around TinyNet; obs and actions are already normalized."""
 
-    def __init__(self, obs_dim: int = 3, action_dim: int = 2, obs_steps: int = 2, horizon: int = 16,
-                 action_steps: int = 8, num_train_timesteps: int = 100, beta_schedule: str = "squaredcos_cap_v2",
-                 clip_sample: bool = True, latent_dim: int | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        obs_dim: int = 3,
+        action_dim: int = 2,
+        obs_steps: int = 2,
+        horizon: int = 16,
+        action_steps: int = 8,
+        num_train_timesteps: int = 100,
+        beta_schedule: str = "squaredcos_cap_v2",
+        clip_sample: bool = True,
+        latent_dim: int | None = None,
+        seed: int = 0,
+    ) -> None:
         torch.manual_seed(seed)
         self.obs_dim, self.action_dim, self.obs_steps = obs_dim, action_dim, obs_steps
         self.horizon, self.action_steps = horizon, action_steps

@@ -68,9 +68,16 @@ class FalconActionChunkWrapper:
         mean_nfe = np.mean([d["nfe"] for d in agent.decision_stats])
     """
 
-    def __init__(self, policy: Any, solver: str | Solver = "ddpm", num_inference_steps: int | None = None,
-                 falcon: FalconConfig | None = None, seed: int | None = None, device: str | torch.device = "cpu",
-                 solver_options: dict | None = None) -> None:
+    def __init__(
+        self,
+        policy: Any,
+        solver: str | Solver = "ddpm",
+        num_inference_steps: int | None = None,
+        falcon: FalconConfig | None = None,
+        seed: int | None = None,
+        device: str | torch.device = "cpu",
+        solver_options: dict | None = None,
+    ) -> None:
         self.policy = policy
         self.spec = PolicySpec.of(policy)
         if isinstance(solver, Solver):
@@ -151,8 +158,10 @@ class FalconActionChunkWrapper:
         if self.num_envs is None:
             self._init_envs(arr.shape[0])
         elif arr.shape[0] != self.num_envs:
-            raise FalconInputError(f"expected a batch of {self.num_envs} observations (as at the first act), "
-                                   f"got {arr.shape[0]}; call reset() on a new wrapper for another batch size")
+            raise FalconInputError(
+                f"expected a batch of {self.num_envs} observations (as at the first act), "
+                f"got {arr.shape[0]}; call reset() on a new wrapper for another batch size"
+            )
         with torch.inference_mode():
             self._push_obs(torch.from_numpy(arr))
             deciding = [i for i, e in enumerate(self._envs) if e.queue_pos >= self.spec.action_steps]
@@ -172,8 +181,7 @@ class FalconActionChunkWrapper:
             raise FalconInputError(f"obs must be numeric, got dtype {arr.dtype}")
         arr = arr.astype(np.float32, copy=False)
         if not (arr.ndim == 1 and arr.shape[0] == d) and not (arr.ndim == 2 and arr.shape[1] == d):
-            raise FalconInputError(f"expected obs of shape ({d},) or (N, {d}) (policy obs_dim={d}), "
-                                   f"got {arr.shape}")
+            raise FalconInputError(f"expected obs of shape ({d},) or (N, {d}) (policy obs_dim={d}), got {arr.shape}")
         if not np.isfinite(arr).all():
             bad = np.argwhere(~np.isfinite(arr))[:4].tolist()
             raise FalconInputError(f"obs contains non-finite values (NaN/inf) at indices {bad}")
@@ -223,10 +231,18 @@ class FalconActionChunkWrapper:
         if cfg is not None:
             record = torch.empty((n, m, spec.horizon, spec.latent_dim))
             record_tail = torch.empty((n, m, spec.latent_dim))
-        clean = denoise(self, solver, obs, x, start, lambda rr: torch.stack([self._noise(envs[int(r)]) for r in rr]),
-                        record, record_tail)
+        clean = denoise(
+            self,
+            solver,
+            obs,
+            x,
+            start,
+            lambda rr: torch.stack([self._noise(envs[int(r)]) for r in rr]),
+            record,
+            record_tail,
+        )
 
-        actions = clean[:, spec.action_start: spec.action_start + spec.action_steps, : spec.action_dim]
+        actions = clean[:, spec.action_start : spec.action_start + spec.action_steps, : spec.action_dim]
         actions = self.policy.unnormalize_action(actions).to(torch.float32).cpu().numpy()
         latency = (time.perf_counter() - t0) * 1e3
         for j, e in enumerate(envs):
@@ -234,23 +250,43 @@ class FalconActionChunkWrapper:
             if cfg is not None:
                 grid = torch.arange(1, s + 1)
                 e.buffer.insert(record[j, :s], grid, solver.timestep_at(grid), record_tail[j, :s], e.t)
-            e.reference = clean[j, spec.action_steps:, : spec.action_dim].clone()
+            e.reference = clean[j, spec.action_steps :, : spec.action_dim].clone()
             e.queue[:] = actions[j]
             e.queue_pos = 0
             e.decisions += 1
             st = stats[j]
-            st.update(nfe_denoise=s, start_index=s, start_timestep=int(solver.timestep_at(start[j:j + 1])[0]),
-                      latency_ms=latency, batch_envs=n)
+            st.update(
+                nfe_denoise=s,
+                start_index=s,
+                start_timestep=int(solver.timestep_at(start[j : j + 1])[0]),
+                latency_ms=latency,
+                batch_envs=n,
+            )
             st["nfe"] = st["nfe_denoise"] + st["nfe_score"]
             self.decision_stats.append(st)
 
     def _blank_stats(self, row: int, env: _EnvState, falcon_on: bool) -> dict:
-        return {"env": row, "step": env.t, "decision": env.decisions, "nfe": 0, "nfe_denoise": 0, "nfe_score": 0,
-                "score_batch": 0, "start_index": 0, "start_timestep": 0, "source_step": None, "explored": falcon_on,
-                "empty_candidates": False, "candidates": 0, "min_distance": None, "latency_ms": 0.0}
+        return {
+            "env": row,
+            "step": env.t,
+            "decision": env.decisions,
+            "nfe": 0,
+            "nfe_denoise": 0,
+            "nfe_score": 0,
+            "score_batch": 0,
+            "start_index": 0,
+            "start_timestep": 0,
+            "source_step": None,
+            "explored": falcon_on,
+            "empty_candidates": False,
+            "candidates": 0,
+            "min_distance": None,
+            "latency_ms": 0.0,
+        }
 
-    def _score_and_select(self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor,
-                          stats: list[dict]) -> dict[int, tuple[torch.Tensor, int]]:
+    def _score_and_select(
+        self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor, stats: list[dict]
+    ) -> dict[int, tuple[torch.Tensor, int]]:
         """Score every eligible buffered latent of the ``scored`` envs in ONE network call; pick starts."""
         cfg, spec = self.falcon, self.spec
         parts, owners = [], []
@@ -279,12 +315,18 @@ class FalconActionChunkWrapper:
         offset = 0
         for j, plat, pts, pgi, _, pstep in parts:
             k = len(pts)
-            d = chunk_distance(est[offset: offset + k], envs[j].reference, cfg.dist)
+            d = chunk_distance(est[offset : offset + k], envs[j].reference, cfg.dist)
             offset += k
             choice, ncand = select_start(d, pts, cfg.epsilon, cfg.kappa, envs[j].falcon_gen)
             st = stats[j]
-            st.update(nfe_score=1, score_batch=k, candidates=ncand, min_distance=float(d.min()),
-                      score_call_batch=len(ts), empty_candidates=choice is None)
+            st.update(
+                nfe_score=1,
+                score_batch=k,
+                candidates=ncand,
+                min_distance=float(d.min()),
+                score_call_batch=len(ts),
+                empty_candidates=choice is None,
+            )
             if choice is not None:
                 picked[j] = (plat[choice], int(pgi[choice]))
                 st["source_step"] = int(pstep[choice])

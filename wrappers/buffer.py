@@ -46,8 +46,9 @@ class LatentBuffer:
         """Memory held by the stored latents (and their tails), in bytes."""
         return self.latents.element_size() * (self.latents.numel() + self.tail.numel())
 
-    def insert(self, latents: torch.Tensor, grid_index: torch.Tensor, timestep: torch.Tensor,
-               tail: torch.Tensor, step: int) -> None:
+    def insert(
+        self, latents: torch.Tensor, grid_index: torch.Tensor, timestep: torch.Tensor, tail: torch.Tensor, step: int
+    ) -> None:
         """Add latents [n, T_p, L] made at decision ``step`` (>= every stored step), evicting as needed."""
         if len(self) and step < int(self.step.max()):
             raise ValueError(f"decision step {step} is older than stored steps (max {int(self.step.max())})")

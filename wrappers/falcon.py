@@ -35,8 +35,9 @@ class FalconConfig:
 
     def __post_init__(self) -> None:
         if self.epsilon < 0 or not 0 <= self.delta <= 1 or self.kappa < 0 or self.buffer_size < 1:
-            raise ValueError(f"invalid FalconConfig {self}: need epsilon >= 0, 0 <= delta <= 1, kappa >= 0, "
-                             "buffer_size >= 1")
+            raise ValueError(
+                f"invalid FalconConfig {self}: need epsilon >= 0, 0 <= delta <= 1, kappa >= 0, buffer_size >= 1"
+            )
         if self.dist not in ("rms", "l2"):
             raise ValueError(f"dist must be 'rms' or 'l2', got {self.dist!r}")
 
@@ -58,8 +59,13 @@ def chunk_distance(estimate: torch.Tensor, reference: torch.Tensor, dist: str = 
     return sq.mean(1).sqrt() if dist == "rms" else sq.sum(1).sqrt()
 
 
-def shift_latents(latents: torch.Tensor, tail: torch.Tensor, alpha_bar: torch.Tensor, shift: torch.Tensor,
-                  generator: torch.Generator | None = None) -> torch.Tensor:
+def shift_latents(
+    latents: torch.Tensor,
+    tail: torch.Tensor,
+    alpha_bar: torch.Tensor,
+    shift: torch.Tensor,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
     """Move each latent [E, T_p, L] forward by ``shift`` [E] positions, filling the freed tail with a noisy
     held action ``sqrt(abar) * tail + sqrt(1 - abar) * z`` (a valid latent of the shifted clean chunk)."""
     e, horizon, _ = latents.shape
@@ -72,8 +78,13 @@ def shift_latents(latents: torch.Tensor, tail: torch.Tensor, alpha_bar: torch.Te
     return torch.where(inside[:, :, None], moved, fill)
 
 
-def select_start(distance: torch.Tensor, timestep: torch.Tensor, epsilon: float, kappa: float,
-                 generator: torch.Generator | None = None) -> tuple[int | None, int]:
+def select_start(
+    distance: torch.Tensor,
+    timestep: torch.Tensor,
+    epsilon: float,
+    kappa: float,
+    generator: torch.Generator | None = None,
+) -> tuple[int | None, int]:
     """Pick one candidate (``distance < epsilon``) with ``P ~ exp(-timestep / kappa)`` over candidates only.
 
     Returns (index into the scored entries or None when no candidate, number of candidates).

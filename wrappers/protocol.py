@@ -65,9 +65,7 @@ class ChunkedDiffusionPolicy(Protocol):
 
     def unnormalize_action(self, action: torch.Tensor) -> torch.Tensor: ...
 
-    def predict_noise(
-        self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor
-    ) -> torch.Tensor: ...
+    def predict_noise(self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor: ...
 
 
 class FalconInputError(ValueError):
@@ -104,8 +102,7 @@ class PolicySpec:
             raise FalconInputError("obs_steps, horizon, action_steps, obs_dim and action_dim must all be >= 1")
         if not 0 <= action_start <= horizon - action_steps:
             raise FalconInputError(
-                f"executed slice [{action_start}:{action_start + action_steps}] must lie in the horizon "
-                f"[0:{horizon}]"
+                f"executed slice [{action_start}:{action_start + action_steps}] must lie in the horizon [0:{horizon}]"
             )
         if latent_dim < action_dim:
             raise FalconInputError(f"latent_dim ({latent_dim}) must be >= action_dim ({action_dim})")

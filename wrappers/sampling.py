@@ -13,7 +13,9 @@ from .solvers import Solver, make_solver
 NoiseFn = Callable[[torch.Tensor], torch.Tensor]
 
 
-def predict_noise_checked(policy: Any, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:
+def predict_noise_checked(
+    policy: Any, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor
+) -> torch.Tensor:
     """Call ``policy.predict_noise`` and refuse a wrong shape or non-finite output with a clear error."""
     eps = policy.predict_noise(obs, latents, timesteps)
     if not isinstance(eps, torch.Tensor) or eps.shape != latents.shape:
@@ -26,9 +28,16 @@ def predict_noise_checked(policy: Any, obs: torch.Tensor, latents: torch.Tensor,
     return eps
 
 
-def denoise(policy: Any, solver: Solver, obs: torch.Tensor, latents: torch.Tensor, grid_index: torch.Tensor,
-            noise_fn: NoiseFn | None = None, record: torch.Tensor | None = None,
-            record_tail: torch.Tensor | None = None) -> torch.Tensor:
+def denoise(
+    policy: Any,
+    solver: Solver,
+    obs: torch.Tensor,
+    latents: torch.Tensor,
+    grid_index: torch.Tensor,
+    noise_fn: NoiseFn | None = None,
+    record: torch.Tensor | None = None,
+    record_tail: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Denoise ``latents`` [B, T_p, L] from per-member ``grid_index`` [B] to clean, conditioned on ``obs``.
 
     Each step calls the network once on the members that still have steps left. ``noise_fn(rows)``
@@ -72,8 +81,14 @@ def denoise(policy: Any, solver: Solver, obs: torch.Tensor, latents: torch.Tenso
     return x
 
 
-def sample_chunk(policy: Any, obs: torch.Tensor, solver: str | Solver = "ddpm", num_inference_steps: int | None = None,
-                 init_latents: torch.Tensor | None = None, generator: torch.Generator | None = None) -> torch.Tensor:
+def sample_chunk(
+    policy: Any,
+    obs: torch.Tensor,
+    solver: str | Solver = "ddpm",
+    num_inference_steps: int | None = None,
+    init_latents: torch.Tensor | None = None,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
     """Sample clean latents [B, T_p, latent_dim] from normalized ``obs`` [B, T_o, D_o] without Falcon.
 
     A plain solver run from Gaussian noise (or ``init_latents``) over the full grid, in the policy's
@@ -100,5 +115,11 @@ def sample_chunk(policy: Any, obs: torch.Tensor, solver: str | Solver = "ddpm", 
         raise FalconInputError(f"init_latents must have shape {shape}, got {tuple(init_latents.shape)}")
     with torch.inference_mode():
         grid = torch.full((shape[0],), solver.num_steps, dtype=torch.long)
-        return denoise(policy, solver, obs, init_latents, grid, lambda rows: torch.randn(
-            (len(rows), *shape[1:]), generator=generator))
+        return denoise(
+            policy,
+            solver,
+            obs,
+            init_latents,
+            grid,
+            lambda rows: torch.randn((len(rows), *shape[1:]), generator=generator),
+        )

@@ -27,8 +27,9 @@ _OPTIONS = {
 }
 
 
-def make_solver(name: str, alphas_cumprod: torch.Tensor, num_inference_steps: int | None = None,
-                **options: Any) -> Solver:
+def make_solver(
+    name: str, alphas_cumprod: torch.Tensor, num_inference_steps: int | None = None, **options: Any
+) -> Solver:
     """Build a solver by name (``ddpm``, ``ddim``, ``dpmsolver++``) over a training schedule.
 
     ``num_inference_steps=None`` means all K train steps for DDPM and 16 for DDIM / DPM-Solver++.

@@ -38,8 +38,13 @@ class Solver:
     name = "base"
     stochastic = False
 
-    def __init__(self, alphas_cumprod: torch.Tensor, timesteps: np.ndarray, clip_sample: bool = False,
-                 clip_sample_range: float = 1.0) -> None:
+    def __init__(
+        self,
+        alphas_cumprod: torch.Tensor,
+        timesteps: np.ndarray,
+        clip_sample: bool = False,
+        clip_sample_range: float = 1.0,
+    ) -> None:
         self.alphas_cumprod = alphas_cumprod.detach().to(torch.float32).cpu()
         self.num_train_timesteps = len(self.alphas_cumprod)
         if np.any(np.diff(timesteps) >= 0) or timesteps[0] >= self.num_train_timesteps or timesteps[-1] < 0:
@@ -64,8 +69,15 @@ class Solver:
         """Bool mask [B] of members that need fresh Gaussian noise for this step, or None if none ever do."""
         return None
 
-    def step(self, sample: torch.Tensor, eps: torch.Tensor, grid_index: torch.Tensor, state: SolverState,
-             rows: torch.Tensor | None = None, noise: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def step(
+        self,
+        sample: torch.Tensor,
+        eps: torch.Tensor,
+        grid_index: torch.Tensor,
+        state: SolverState,
+        rows: torch.Tensor | None = None,
+        noise: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """One step from ``grid_index`` to ``grid_index - 1``; returns (next sample, predicted x0).
 
         ``rows`` selects the members of ``state`` that ``sample`` holds (None: all of them).

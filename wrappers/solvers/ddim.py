@@ -21,9 +21,17 @@ class DDIMSolver(Solver):
 
     name = "ddim"
 
-    def __init__(self, alphas_cumprod: torch.Tensor, num_inference_steps: int = 16, eta: float = 0.0,
-                 timestep_spacing: str = "leading", steps_offset: int = 0, set_alpha_to_one: bool = True,
-                 clip_sample: bool = True, clip_sample_range: float = 1.0) -> None:
+    def __init__(
+        self,
+        alphas_cumprod: torch.Tensor,
+        num_inference_steps: int = 16,
+        eta: float = 0.0,
+        timestep_spacing: str = "leading",
+        steps_offset: int = 0,
+        set_alpha_to_one: bool = True,
+        clip_sample: bool = True,
+        clip_sample_range: float = 1.0,
+    ) -> None:
         k = len(alphas_cumprod)
         ts = ddpm_ddim_timesteps(k, num_inference_steps, timestep_spacing, steps_offset)
         super().__init__(alphas_cumprod, ts, clip_sample, clip_sample_range)

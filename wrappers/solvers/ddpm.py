@@ -21,9 +21,15 @@ class DDPMSolver(Solver):
     name = "ddpm"
     stochastic = True
 
-    def __init__(self, alphas_cumprod: torch.Tensor, num_inference_steps: int | None = None,
-                 timestep_spacing: str = "leading", steps_offset: int = 0, clip_sample: bool = True,
-                 clip_sample_range: float = 1.0) -> None:
+    def __init__(
+        self,
+        alphas_cumprod: torch.Tensor,
+        num_inference_steps: int | None = None,
+        timestep_spacing: str = "leading",
+        steps_offset: int = 0,
+        clip_sample: bool = True,
+        clip_sample_range: float = 1.0,
+    ) -> None:
         k = len(alphas_cumprod)
         ts = ddpm_ddim_timesteps(k, num_inference_steps or k, timestep_spacing, steps_offset)
         super().__init__(alphas_cumprod, ts, clip_sample, clip_sample_range)
@@ -37,8 +43,9 @@ class DDPMSolver(Solver):
             cur_beta = 1 - cur_alpha
             var = torch.clamp((1 - a_prev) / (1 - a_t) * cur_beta, min=1e-20)
             std = var**0.5 if t > 0 else torch.tensor(0.0)
-            rows.append([beta_t**0.5, a_t**0.5, a_prev**0.5 * cur_beta / beta_t,
-                         cur_alpha**0.5 * beta_prev / beta_t, std])
+            rows.append(
+                [beta_t**0.5, a_t**0.5, a_prev**0.5 * cur_beta / beta_t, cur_alpha**0.5 * beta_prev / beta_t, std]
+            )
         self._table = torch.tensor(rows, dtype=torch.float32)
         self._needs_noise = self.grid_timesteps > 0
 

@@ -27,10 +27,18 @@ class DPMSolverPP(Solver):
 
     name = "dpmsolver++"
 
-    def __init__(self, alphas_cumprod: torch.Tensor, num_inference_steps: int = 16,
-                 timestep_spacing: str = "linspace", steps_offset: int = 0, final_sigmas_type: str = "zero",
-                 lower_order_final: bool = True, euler_at_final: bool = False, clip_sample: bool = False,
-                 clip_sample_range: float = 1.0) -> None:
+    def __init__(
+        self,
+        alphas_cumprod: torch.Tensor,
+        num_inference_steps: int = 16,
+        timestep_spacing: str = "linspace",
+        steps_offset: int = 0,
+        final_sigmas_type: str = "zero",
+        lower_order_final: bool = True,
+        euler_at_final: bool = False,
+        clip_sample: bool = False,
+        clip_sample_range: float = 1.0,
+    ) -> None:
         k = len(alphas_cumprod)
         ts = dpm_timesteps(k, num_inference_steps, timestep_spacing, steps_offset)
         super().__init__(alphas_cumprod, ts, clip_sample, clip_sample_range)

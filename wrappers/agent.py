@@ -214,23 +214,25 @@ class FalconActionChunkWrapper:
         stats = [self._blank_stats(r, e, cfg is not None) for r, e in zip(rows, envs, strict=True)]
 
         scored: list[int] = []
+        tf = time.perf_counter()
         if cfg is not None:
             for j, e in enumerate(envs):
                 explore = cfg.delta > 0 and float(torch.rand((), generator=e.falcon_gen)) < cfg.delta
                 stats[j]["explored"] = explore or e.reference is None
                 if not stats[j]["explored"]:
                     scored.append(j)
-        picked = self._score_and_select(scored, envs, obs, stats) if scored else {}
+        picked, score_net = self._score_and_select(scored, envs, obs, stats) if scored else ({}, 0.0)
         for j, e in enumerate(envs):
             if j in picked:
                 x[j], start[j] = picked[j]
             else:
                 x[j] = self._noise(e)
-
         record = record_tail = None
         if cfg is not None:
             record = torch.empty((n, m, spec.horizon, spec.latent_dim))
             record_tail = torch.empty((n, m, spec.latent_dim))
+        falcon_s = time.perf_counter() - tf - score_net
+
         clean = denoise(
             self,
             solver,
@@ -241,25 +243,32 @@ class FalconActionChunkWrapper:
             record,
             record_tail,
         )
-
         actions = clean[:, spec.action_start : spec.action_start + spec.action_steps, : spec.action_dim]
         actions = self.policy.unnormalize_action(actions).to(torch.float32).cpu().numpy()
-        latency = (time.perf_counter() - t0) * 1e3
-        for j, e in enumerate(envs):
-            s = int(start[j])
-            if cfg is not None:
+        references = clean[:, spec.action_steps :, : spec.action_dim].clone()
+
+        tf = time.perf_counter()
+        if cfg is not None:
+            for j, e in enumerate(envs):
+                s = int(start[j])
                 grid = torch.arange(1, s + 1)
                 e.buffer.insert(record[j, :s], grid, solver.timestep_at(grid), record_tail[j, :s], e.t)
-            e.reference = clean[j, spec.action_steps :, : spec.action_dim].clone()
+        falcon_s += time.perf_counter() - tf
+        latency = (time.perf_counter() - t0) * 1e3
+        start_t = solver.timestep_at(start).tolist()
+        for j, e in enumerate(envs):
+            e.reference = references[j]
             e.queue[:] = actions[j]
             e.queue_pos = 0
             e.decisions += 1
             st = stats[j]
             st.update(
-                nfe_denoise=s,
-                start_index=s,
-                start_timestep=int(solver.timestep_at(start[j : j + 1])[0]),
+                nfe_denoise=int(start[j]),
+                start_index=int(start[j]),
+                start_timestep=start_t[j],
                 latency_ms=latency,
+                falcon_ms=falcon_s * 1e3,
+                score_net_ms=score_net * 1e3,
                 batch_envs=n,
             )
             st["nfe"] = st["nfe_denoise"] + st["nfe_score"]
@@ -286,8 +295,11 @@ class FalconActionChunkWrapper:
 
     def _score_and_select(
         self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor, stats: list[dict]
-    ) -> dict[int, tuple[torch.Tensor, int]]:
-        """Score every eligible buffered latent of the ``scored`` envs in ONE network call; pick starts."""
+    ) -> tuple[dict[int, tuple[torch.Tensor, int]], float]:
+        """Score every eligible buffered latent of the ``scored`` envs in ONE network call; pick starts.
+
+        Returns {row: (start latent, grid index)} and the seconds the scoring network call took.
+        """
         cfg, spec = self.falcon, self.spec
         parts, owners = [], []
         for j in scored:
@@ -304,12 +316,14 @@ class FalconActionChunkWrapper:
             parts.append((j, lat, ts, gi, ab, b.step[keep]))
             owners.append(torch.full((len(keep),), j, dtype=torch.long))
         if not parts:
-            return {}
+            return {}, 0.0
         lat = torch.cat([p[1] for p in parts]) if len(parts) > 1 else parts[0][1]
         ts = torch.cat([p[2] for p in parts]) if len(parts) > 1 else parts[0][2]
         ab = torch.cat([p[4] for p in parts]) if len(parts) > 1 else parts[0][4]
         owner = torch.cat(owners) if len(owners) > 1 else owners[0]
+        tn = time.perf_counter()
         eps = predict_noise_checked(self, obs[owner], lat, ts)
+        net_s = time.perf_counter() - tn
         est = tweedie(lat, eps, ab, self._tweedie_clip)[:, : self._overlap, : spec.action_dim]
         picked: dict[int, tuple[torch.Tensor, int]] = {}
         offset = 0
@@ -330,7 +344,7 @@ class FalconActionChunkWrapper:
             if choice is not None:
                 picked[j] = (plat[choice], int(pgi[choice]))
                 st["source_step"] = int(pstep[choice])
-        return picked
+        return picked, net_s
 
     # the wrapper passes itself to `denoise` so the network runs on `device`
     def predict_noise(self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:

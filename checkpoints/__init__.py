@@ -1,0 +1,1 @@
+"""Checkpoints trained here from our scripted experts, and the loaders that turn them into policies."""

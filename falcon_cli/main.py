@@ -1,0 +1,46 @@
+"""``falcon``: a Typer app; each env issue adds its commands to the ``eval`` group."""
+
+from __future__ import annotations
+
+import platform
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from . import __version__
+
+app = typer.Typer(
+    name="falcon",
+    help=(
+        "Falcon: fast visuomotor diffusion policies via partial denoising (ICML 2025), reference implementation.\n\n"
+        "Evaluate chunked diffusion-policy checkpoints with the plain solvers (DDPM, DDIM, DPM-Solver++) and with "
+        "Falcon's reuse of partially denoised action chunks, and report NFE, speedup, latency and success."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+)
+eval_app = typer.Typer(
+    help="Evaluate a checkpoint on a benchmark env (plain solver vs Falcon): NFE, speedup, latency, success.",
+    no_args_is_help=True,
+)
+app.add_typer(eval_app, name="eval")
+console = Console()
+
+
+@app.command()
+def version() -> None:
+    """Print the versions of falcon, torch and Python, and torch's CPU thread count."""
+    import torch
+
+    table = Table(show_header=False, box=None)
+    table.add_row("falcon", __version__)
+    table.add_row("torch", f"{torch.__version__} ({torch.get_num_threads()} threads)")
+    table.add_row("python", platform.python_version())
+    table.add_row("cuda available", str(torch.cuda.is_available()))
+    console.print(table)
+
+
+if __name__ == "__main__":
+    app()

@@ -245,6 +245,17 @@ def test_batch_equals_independent_agents():
     assert any(d["source_step"] is not None for d in batch.decision_stats)
 
 
+def test_wider_latent_executes_action_dims_only():
+    """An inpainting-style policy whose latent carries extra dims after the actions."""
+    policy = TinyPolicy(latent_dim=5)
+    agent = FalconActionChunkWrapper(policy, "ddim", 8, falcon=FalconConfig(epsilon=50.0, delta=0.0), seed=0)
+    acts = np.stack([agent.act(np.ones(3) * t) for t in range(24)])
+    assert acts.shape == (24, 2)
+    assert agent._envs[0].buffer.latents.shape[1:] == (16, 5)
+    assert agent._envs[0].reference.shape == (8, 2)
+    assert any(d["source_step"] is not None for d in agent.decision_stats)
+
+
 def test_one_network_call_per_solver_step_for_the_batch():
     policy = GaussianChunkPolicy()
     agent = FalconActionChunkWrapper(policy, "ddim", 16, seed=0)

@@ -78,6 +78,7 @@ def test_full_chain_matches_diffusers(name, cls, options, steps):
     solver = make_solver(name, policy.alphas_cumprod, steps, eta=eta, **options)
     ours = sample_chunk(policy, obs, solver, init_latents=x, generator=torch.Generator().manual_seed(7))
     err = (ours - ref).abs().max().item()
+    print(f"\n[parity] {name} steps={steps} eta={eta} {options}: max abs error {err:.2e}")
     assert err < 1e-5, f"{name} {options} max abs error {err:.2e}"
 
 

@@ -2,3 +2,8 @@
 
 This package knows nothing of policies; heavy simulators (robosuite, metaworld) are imported lazily.
 """
+
+from gymnasium.envs.registration import register, registry
+
+if "falcon/PushT-v0" not in registry:
+    register(id="falcon/PushT-v0", entry_point="envs.pusht:PushTEnv", max_episode_steps=300)

@@ -28,8 +28,9 @@ SUCCESS_COVERAGE = 0.95
 BAR = [(-60.0, 0.0), (60.0, 0.0), (60.0, 30.0), (-60.0, 30.0)]
 STEM = [(-15.0, 30.0), (15.0, 30.0), (15.0, 120.0), (-15.0, 120.0)]
 WALLS = [((5, 506), (5, 5)), ((5, 5), (506, 5)), ((506, 5), (506, 506)), ((5, 506), (506, 506))]
-BLOCK_KEYPOINTS = np.array(json.loads((Path(__file__).with_name("pusht_keypoints.json")).read_text())[
-    "block_local_keypoints"])
+BLOCK_KEYPOINTS = np.array(
+    json.loads((Path(__file__).with_name("pusht_keypoints.json")).read_text())["block_local_keypoints"]
+)
 
 
 def t_polygons(pose: np.ndarray) -> list[np.ndarray]:
@@ -104,8 +105,8 @@ class PushTSim:
         """Restore an exact state (no settling step): for simulating on a copy."""
         self.agent.position = tuple(agent_xy)
         self.agent.velocity = tuple(agent_velocity)
+        self.block.angle = float(block_pose[2])  # angle first: setting it rotates about the CoG
         self.block.position = tuple(block_pose[:2])
-        self.block.angle = float(block_pose[2])
         self.block.velocity = (0, 0)
         self.block.angular_velocity = 0
 
@@ -147,8 +148,14 @@ class PushTEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
-    def __init__(self, obs_type: str = "state", render_mode: str | None = None, render_size: int = 96,
-                 legacy: bool = True, keypoint_visible_rate: float = 1.0) -> None:
+    def __init__(
+        self,
+        obs_type: str = "state",
+        render_mode: str | None = None,
+        render_size: int = 96,
+        legacy: bool = True,
+        keypoint_visible_rate: float = 1.0,
+    ) -> None:
         if obs_type not in ("state", "keypoints"):
             raise ValueError(f"obs_type must be 'state' or 'keypoints', got {obs_type!r}")
         if render_mode not in (None, "rgb_array"):
@@ -158,7 +165,8 @@ class PushTEnv(gym.Env):
         self.action_space = spaces.Box(0, WINDOW, shape=(2,), dtype=np.float64)
         if obs_type == "state":
             self.observation_space = spaces.Box(
-                np.zeros(5), np.array([WINDOW, WINDOW, WINDOW, WINDOW, 2 * np.pi]), dtype=np.float64)
+                np.zeros(5), np.array([WINDOW, WINDOW, WINDOW, WINDOW, 2 * np.pi]), dtype=np.float64
+            )
         else:
             low, high = np.zeros(40), np.concatenate([np.full(20, float(WINDOW)), np.ones(20)])
             self.observation_space = spaces.Box(low, high, dtype=np.float64)
@@ -173,8 +181,16 @@ class PushTEnv(gym.Env):
             # Diffusion Policy's draw: RandomState(seed), in this order (ENV_FACTS 1.4)
             self._reset_rng = np.random.RandomState(seed if seed is not None else self.np_random.integers(2**31))
         rs = self._reset_rng
-        state = np.array([rs.randint(50, 450), rs.randint(50, 450), rs.randint(100, 400), rs.randint(100, 400),
-                          rs.randn() * 2 * np.pi - np.pi], dtype=np.float64)
+        state = np.array(
+            [
+                rs.randint(50, 450),
+                rs.randint(50, 450),
+                rs.randint(100, 400),
+                rs.randint(100, 400),
+                rs.randn() * 2 * np.pi - np.pi,
+            ],
+            dtype=np.float64,
+        )
         if options and options.get("reset_to_state") is not None:
             state = np.asarray(options["reset_to_state"], dtype=np.float64)
             if state.shape != (5,):
@@ -196,12 +212,17 @@ class PushTEnv(gym.Env):
         terminated = cov > SUCCESS_COVERAGE
         return self._obs(), reward, terminated, False, self._info(cov)
 
+    def keypoints(self) -> np.ndarray:
+        """The 9 block keypoints in world coordinates [9, 2] (Diffusion Policy's order)."""
+        pose = self.sim.block_pose
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        return BLOCK_KEYPOINTS @ np.array([[c, -s], [s, c]]).T + pose[:2]
+
     def _obs(self) -> np.ndarray:
         pose = self.sim.block_pose
         if self.obs_type == "state":
             return np.array([*self.sim.agent_xy, *pose[:2], pose[2] % (2 * np.pi)])
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        kps = BLOCK_KEYPOINTS @ np.array([[c, -s], [s, c]]).T + pose[:2]
+        kps = self.keypoints()
         if self.keypoint_visible_rate < 1:
             visible = self.np_random.random(9) < self.keypoint_visible_rate
             self._mask = np.concatenate([np.repeat(visible, 2), [1.0, 1.0]]).astype(np.float64)
@@ -227,8 +248,9 @@ class PushTEnv(gym.Env):
         return render_scene(self.sim.agent_xy, self.sim.block_pose, self.render_size, self._last_action)
 
 
-def render_scene(agent_xy: np.ndarray, block_pose: np.ndarray, size: int = 96,
-                 action: np.ndarray | None = None) -> np.ndarray:
+def render_scene(
+    agent_xy: np.ndarray, block_pose: np.ndarray, size: int = 96, action: np.ndarray | None = None
+) -> np.ndarray:
     """RGB image [size, size, 3] of the scene in the original's colours (goal, walls, T, agent, action cross)."""
     import cv2
 

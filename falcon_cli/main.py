@@ -29,6 +29,21 @@ app.add_typer(eval_app, name="eval")
 console = Console()
 
 
+def _register() -> None:
+    from .collect import collect, expert
+    from .train import train
+
+    app.command(help=collect.__doc__)(collect)
+    app.command(help=expert.__doc__)(expert)
+    app.command(help=train.__doc__)(train)
+    from .eval_cmd import make_eval
+    from .registry import TASKS
+
+    for env in TASKS:
+        cmd = make_eval(env)
+        eval_app.command(name=env, help=cmd.__doc__)(cmd)
+
+
 @app.command()
 def version() -> None:
     """Print the versions of falcon, torch and Python, and torch's CPU thread count."""
@@ -41,6 +56,8 @@ def version() -> None:
     table.add_row("cuda available", str(torch.cuda.is_available()))
     console.print(table)
 
+
+_register()
 
 if __name__ == "__main__":
     app()

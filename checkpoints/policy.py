@@ -1,0 +1,157 @@
+"""Our checkpoint format (safetensors weights + JSON config) and the policy it loads into.
+
+Loading never unpickles: weights are safetensors, everything else is JSON.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from wrappers import make_alphas_cumprod
+
+from .unet import ConditionalUnet1D
+
+FORMAT = "falcon-policy/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be loaded (missing, truncated, corrupt, or for another env)."""
+
+
+class LinearNormalizer:
+    """Per-dimension affine map to [-1, 1] (Diffusion Policy's ``limits`` mode): ``y = x * scale + offset``."""
+
+    def __init__(self, scale: torch.Tensor, offset: torch.Tensor) -> None:
+        self.scale, self.offset = scale.float(), offset.float()
+
+    @classmethod
+    def fit(cls, data: torch.Tensor, eps: float = 1e-4) -> LinearNormalizer:
+        lo, hi = data.min(0).values, data.max(0).values
+        span = hi - lo
+        flat = span < eps
+        span = torch.where(flat, torch.full_like(span, 2.0), span)
+        scale = 2.0 / span
+        offset = torch.where(flat, -lo * scale, -1.0 - lo * scale)
+        return cls(scale, offset)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.scale + self.offset
+
+    def unnormalize(self, y: torch.Tensor) -> torch.Tensor:
+        return (y - self.offset) / self.scale
+
+    def to_dict(self) -> dict:
+        return {"scale": self.scale.tolist(), "offset": self.offset.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> LinearNormalizer:
+        return cls(torch.tensor(d["scale"]), torch.tensor(d["offset"]))
+
+
+class UnetPolicy:
+    """A Diffusion-Policy-style chunked policy (ConditionalUnet1D, global obs conditioning) following the
+    Falcon policy protocol.
+
+    Example::
+
+        >>> from checkpoints import load_policy
+        >>> policy = load_policy("checkpoints/pusht")
+        >>> policy.obs_dim, policy.horizon, policy.action_steps
+        (20, 16, 8)
+    """
+
+    def __init__(self, config: dict, net: ConditionalUnet1D | None = None) -> None:
+        self.config = config
+        self.obs_steps = int(config["obs_steps"])
+        self.horizon = int(config["horizon"])
+        self.action_steps = int(config["action_steps"])
+        self.obs_dim = int(config["obs_dim"])
+        self.action_dim = int(config["action_dim"])
+        self.action_start = int(config.get("action_start", self.obs_steps - 1))
+        sched = config["scheduler"]
+        self.alphas_cumprod = make_alphas_cumprod(
+            sched["num_train_timesteps"],
+            sched["beta_schedule"],
+            sched.get("beta_start", 1e-4),
+            sched.get("beta_end", 0.02),
+        )
+        self.clip_sample = bool(sched.get("clip_sample", True))
+        self.scheduler_config = {
+            k: sched[k] for k in ("timestep_spacing", "steps_offset", "set_alpha_to_one") if k in sched
+        }
+        self.obs_normalizer = LinearNormalizer.from_dict(config["normalizer"]["obs"])
+        self.action_normalizer = LinearNormalizer.from_dict(config["normalizer"]["action"])
+        self.net = net if net is not None else build_net(config)
+        self.net.eval()
+
+    @property
+    def env(self) -> str:
+        return self.config.get("env", "?")
+
+    def normalize_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.obs_normalizer.normalize(obs)
+
+    def unnormalize_action(self, a: torch.Tensor) -> torch.Tensor:
+        return self.action_normalizer.unnormalize(a)
+
+    def predict_noise(self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:
+        return self.net(latents, timesteps, obs.flatten(1))
+
+    def recommended_falcon(self) -> dict[str, Any] | None:
+        """The Falcon parameters this checkpoint's model card recommends (per solver), if any."""
+        return self.config.get("falcon")
+
+
+def build_net(config: dict) -> ConditionalUnet1D:
+    m = config["model"]
+    return ConditionalUnet1D(
+        input_dim=config["action_dim"],
+        global_cond_dim=config["obs_dim"] * config["obs_steps"],
+        diffusion_step_embed_dim=m["diffusion_step_embed_dim"],
+        down_dims=tuple(m["down_dims"]),
+        kernel_size=m["kernel_size"],
+        n_groups=m["n_groups"],
+        cond_predict_scale=m["cond_predict_scale"],
+    )
+
+
+def save_policy(path: str | Path, config: dict, net: torch.nn.Module) -> Path:
+    """Write ``path/model.safetensors`` and ``path/config.json``."""
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}
+    save_file(state, str(path / "model.safetensors"))
+    (path / "config.json").write_text(json.dumps({"format": FORMAT, **config}, indent=1))
+    return path
+
+
+def load_our_policy(path: str | Path) -> UnetPolicy:
+    """Load our safetensors + JSON checkpoint directory (or its ``config.json`` / ``model.safetensors``)."""
+    path = Path(path)
+    if path.is_file():
+        path = path.parent
+    cfg_path, weights = path / "config.json", path / "model.safetensors"
+    if not cfg_path.exists() or not weights.exists():
+        raise CheckpointError(f"{path} is not a Falcon checkpoint: expected config.json and model.safetensors")
+    try:
+        config = json.loads(cfg_path.read_text())
+    except json.JSONDecodeError as e:
+        raise CheckpointError(f"{cfg_path} is corrupt or truncated: {e}") from e
+    if config.get("format") != FORMAT:
+        raise CheckpointError(f"{cfg_path}: unknown format {config.get('format')!r}, expected {FORMAT!r}")
+    try:
+        state = load_file(str(weights))
+    except Exception as e:  # safetensors raises its own error types for truncated headers/data
+        raise CheckpointError(f"{weights} is corrupt or truncated: {e}") from e
+    net = build_net(config)
+    missing, unexpected = net.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        raise CheckpointError(
+            f"{weights} does not match its config: missing {missing[:3]}, unexpected {unexpected[:3]}"
+        )
+    return UnetPolicy(config, net)

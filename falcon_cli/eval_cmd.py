@@ -1,0 +1,161 @@
+"""``falcon eval ENV``: a checkpoint on an env, plain solver vs Falcon, with the NFE / speedup / success report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from .evaluate import RunSpec, run_arm, summarize
+from .registry import TEST_SEED_START, get_task
+
+console = Console()
+SOLVER_NAMES = {"ddpm": "ddpm", "ddim": "ddim", "dpmsolver": "dpmsolver++", "dpmsolver++": "dpmsolver++"}
+DEFAULT_STEPS = {"ddpm": 100, "ddim": 16, "dpmsolver++": 16}
+
+
+def falcon_params(policy, solver: str, overrides: dict) -> dict:
+    """The checkpoint's recommended Falcon parameters for ``solver``, with CLI overrides on top."""
+    from wrappers import FalconConfig
+
+    rec = (policy.recommended_falcon() or {}).get(solver, {})
+    base = FalconConfig(**rec).to_dict()
+    base.update({k: v for k, v in overrides.items() if v is not None})
+    return FalconConfig(**base).to_dict()
+
+
+def load_checked(env: str, ckpt: Path):
+    """Load ``ckpt`` and refuse one made for another env or observation type."""
+    from checkpoints import CheckpointError, load_policy
+
+    task = get_task(env)
+    policy = load_policy(ckpt)
+    got_env, got_obs = policy.config.get("env"), policy.config.get("obs_type")
+    if got_env != env or got_obs != task.obs_type:
+        raise CheckpointError(
+            f"{ckpt} was made for env {got_env!r} with {got_obs!r} observations, "
+            f"but `falcon eval {env}` needs env {env!r} with {task.obs_type!r} observations"
+        )
+    return policy
+
+
+def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]]) -> None:
+    """Print one column per arm (plain and Falcon side by side), one row per measure."""
+    table = Table(title=f"falcon eval {env} ({ckpt}), {rows[0][1]['episodes']} episodes")
+    table.add_column("measure")
+    for spec, _ in rows:
+        table.add_column(spec.label, justify="right")
+    plain = {spec.solver: s for spec, s in rows if spec.falcon is None}
+
+    def wall(spec: RunSpec, s: dict) -> str:
+        base = plain.get(spec.solver)
+        return f"{base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x" if base else "-"
+
+    measures = [
+        ("mean score", lambda sp, s: f"{s['mean_score']:.3f} ± {s['score_ci95']:.3f}"),
+        (
+            "success (95% CI)",
+            lambda sp, s: f"{s['success_rate']:.0%} ({s['success_ci95'][0]:.0%}-{s['success_ci95'][1]:.0%})",
+        ),
+        ("NFE total / decision", lambda sp, s: f"{s['nfe_mean']:.1f} ± {s['nfe_std']:.1f}"),
+        ("NFE denoise", lambda sp, s: f"{s['nfe_denoise_mean']:.1f} ± {s['nfe_denoise_std']:.1f}"),
+        ("NFE scoring (batch)", lambda sp, s: f"{s['nfe_score_mean']:.2f} ({s['score_batch_mean']:.0f})"),
+        ("NFE speedup", lambda sp, s: f"{s['speedup']:.2f}x"),
+        ("wall-clock speedup", wall),
+        ("decision latency p50 / p95", lambda sp, s: f"{s['latency_ms_p50']:.0f} / {s['latency_ms_p95']:.0f} ms"),
+        ("reuse / explore rate", lambda sp, s: f"{s['reuse_rate']:.0%} / {s['explore_rate']:.0%}"),
+        ("episode wall time (sum)", lambda sp, s: f"{s['wall_s']:.0f} s"),
+        ("Falcon buffer memory", lambda sp, s: f"{s['buffer_kb_max']:.1f} KB"),
+        ("peak RSS", lambda sp, s: f"{s['peak_rss_mb']:.0f} MB"),
+    ]
+    for name, fmt in measures:
+        table.add_row(name, *[fmt(spec, s) for spec, s in rows])
+    console.print(table)
+
+
+def make_eval(env: str):
+    def command(
+        ckpt: Path | None = typer.Option(None, help="Checkpoint (default: the bundled one)."),
+        solver: str = typer.Option("ddpm", help="ddpm | ddim | dpmsolver"),
+        steps: int | None = typer.Option(None, help="Inference steps (default: 100 for DDPM, 16 otherwise)."),
+        falcon: bool = typer.Option(True, "--falcon/--no-falcon", help="Use Falcon (else the plain solver)."),
+        epsilon: float | None = typer.Option(None, help="Falcon threshold (default: the checkpoint's)."),
+        delta: float | None = typer.Option(None, help="Exploration rate."),
+        k_min: int | None = typer.Option(None, help="Smallest train timestep scored."),
+        buffer_size: int | None = typer.Option(None, help="Latents kept per env."),
+        kappa: float | None = typer.Option(None, help="Selection temperature."),
+        shift: bool | None = typer.Option(None, "--shift/--no-shift", help="Time-aligned reuse (our extension)."),
+        episodes: int = typer.Option(50, help="Episodes, on consecutive seeds from --seed."),
+        seed: int = typer.Option(TEST_SEED_START, help="First test seed."),
+        compare: bool = typer.Option(False, help="Run plain and Falcon on the same seeds, side by side."),
+        json_path: Path | None = typer.Option(None, "--json", help="Write the full results as JSON here."),
+        resume: bool = typer.Option(False, help="Skip episodes already in the JSON-lines log and finish the run."),
+        video: Path | None = typer.Option(None, help="Write a GIF per episode to this folder."),
+        workers: int = typer.Option(2, help="Episodes run in parallel (processes)."),
+    ) -> None:
+        from checkpoints import bundled
+
+        ckpt = ckpt or bundled(env)
+        key = SOLVER_NAMES.get(solver.lower())
+        if key is None:
+            raise typer.BadParameter(f"--solver must be ddpm, ddim or dpmsolver, got {solver!r}")
+        policy = load_checked(env, ckpt)
+        n = steps or DEFAULT_STEPS[key]
+        params = falcon_params(
+            policy,
+            key,
+            {
+                "epsilon": epsilon,
+                "delta": delta,
+                "k_min": k_min,
+                "buffer_size": buffer_size,
+                "kappa": kappa,
+                "shift": shift,
+            },
+        )
+        arms = []
+        if compare or not falcon:
+            arms.append(RunSpec(key, n, None, f"{key}-{n}"))
+        if compare or falcon:
+            arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon"))
+        seeds = list(range(seed, seed + episodes))
+        log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{env}.episodes.jsonl")
+        log.parent.mkdir(parents=True, exist_ok=True)
+        if not resume and log.exists():
+            log.unlink()
+        rows, runs = [], []
+        progress = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=console,
+        )
+        with progress:
+            for spec in arms:
+                eps = run_arm(
+                    env, str(ckpt), spec, seeds, workers, log, resume, str(video) if video else None, progress
+                )
+                summary = summarize(eps, n)
+                rows.append((spec, summary))
+                runs.append({"solver": key, "steps": n, "falcon": spec.falcon, "summary": summary, "episodes": eps})
+        show(env, ckpt, rows)
+        if falcon and params:
+            console.print(f"Falcon parameters: {params}")
+        if json_path:
+            json_path.parent.mkdir(parents=True, exist_ok=True)
+            json_path.write_text(
+                json.dumps({"env": env, "checkpoint": str(ckpt), "seeds": [seed, seed + episodes - 1], "runs": runs})
+            )
+            console.print(f"wrote {json_path}")
+
+    command.__doc__ = (
+        f"Evaluate a checkpoint on {env}: mean score, success with 95% CI, NFE (denoise, scoring, "
+        "total), speedup, decision latency, memory; --compare runs plain and Falcon side by side."
+    )
+    return command

@@ -1,0 +1,206 @@
+"""Evaluation runs: episodes of a checkpoint on an env with a plain solver or Falcon, in parallel, resumable."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import time
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+DECISION_KEYS = (
+    "nfe",
+    "nfe_denoise",
+    "nfe_score",
+    "score_batch",
+    "start_index",
+    "start_timestep",
+    "source_step",
+    "explored",
+    "empty_candidates",
+    "candidates",
+    "latency_ms",
+    "falcon_ms",
+    "score_net_ms",
+    "step",
+)
+
+
+@dataclass
+class RunSpec:
+    """One arm of an evaluation: solver, steps and Falcon parameters (None = plain)."""
+
+    solver: str
+    steps: int | None
+    falcon: dict | None
+    label: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return json.dumps({"solver": self.solver, "steps": self.steps, "falcon": self.falcon}, sort_keys=True)
+
+
+_CACHE: dict = {}
+
+
+def _load(ckpt: str):
+    if ckpt not in _CACHE:
+        from checkpoints import load_policy
+
+        _CACHE[ckpt] = load_policy(ckpt)
+    return _CACHE[ckpt]
+
+
+def run_episode(job: tuple) -> dict:
+    """One episode (runs in a worker process): returns its record with per-decision stats."""
+    import gymnasium as gym
+    import torch
+
+    import envs  # noqa: F401  (registers the envs)
+    from wrappers import FalconActionChunkWrapper, FalconConfig
+
+    from .registry import get_task
+
+    env_name, ckpt, spec_d, seed, threads, video_dir = job
+    torch.set_num_threads(threads)
+    spec = RunSpec(**spec_d)
+    task = get_task(env_name)
+    policy = _load(ckpt)
+    falcon = FalconConfig(**spec.falcon) if spec.falcon else None
+    agent = FalconActionChunkWrapper(policy, spec.solver, spec.steps, falcon=falcon, seed=seed)
+    env = gym.make(task.env_id, render_mode="rgb_array" if video_dir else None, **task.env_kwargs)
+    obs, info = env.reset(seed=seed)
+    agent.reset(seed=seed)
+    frames = [env.render()] if video_dir else None
+    rewards, success, t0 = [0.0], False, time.perf_counter()
+    path = [info["pos_agent"].tolist()] if "pos_agent" in info else []
+    for _ in range(task.max_steps):
+        action = agent.act(task.obs_from_env(obs))
+        obs, reward, terminated, truncated, info = env.step(action)
+        rewards.append(float(reward))
+        success = success or bool(info.get("is_success", False))
+        if "pos_agent" in info:
+            path.append(info["pos_agent"].tolist())
+        if frames is not None:
+            frames.append(env.render())
+        if terminated or truncated:
+            break
+    wall = time.perf_counter() - t0
+    if frames is not None:
+        import imageio.v2 as imageio
+
+        Path(video_dir).mkdir(parents=True, exist_ok=True)
+        imageio.mimsave(Path(video_dir) / f"{env_name}_{spec.label or spec.solver}_{seed}.gif", frames, duration=0.1)
+    decisions = [{k: d.get(k) for k in DECISION_KEYS} for d in agent.decision_stats]
+    return {
+        "seed": seed,
+        "score": max(rewards),
+        "success": success,
+        "steps": len(rewards) - 1,
+        "wall_s": wall,
+        "buffer_bytes": agent.buffer_bytes,
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "path": path,
+        "decisions": decisions,
+    }
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson interval of a success rate."""
+    if n == 0:
+        return (0.0, 0.0)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize(episodes: list[dict], full_steps: int) -> dict:
+    """Aggregate episode records: score, success with CI, NFE (denoise/scoring/total), latency, memory."""
+    decisions = [d for e in episodes for d in e["decisions"]]
+    nfe = np.array([d["nfe"] for d in decisions], dtype=float)
+    lat = np.array([d["latency_ms"] for d in decisions], dtype=float)
+    k = sum(e["success"] for e in episodes)
+    lo, hi = wilson(k, len(episodes))
+    scores = np.array([e["score"] for e in episodes])
+    reused = [d for d in decisions if d["source_step"] is not None]
+    return {
+        "episodes": len(episodes),
+        "mean_score": float(scores.mean()),
+        "score_ci95": float(1.96 * scores.std(ddof=1) / math.sqrt(len(scores))) if len(scores) > 1 else 0.0,
+        "success_rate": k / len(episodes),
+        "success_ci95": [lo, hi],
+        "nfe_mean": float(nfe.mean()),
+        "nfe_std": float(nfe.std()),
+        "nfe_denoise_mean": float(np.mean([d["nfe_denoise"] for d in decisions])),
+        "nfe_denoise_std": float(np.std([d["nfe_denoise"] for d in decisions])),
+        "nfe_score_mean": float(np.mean([d["nfe_score"] for d in decisions])),
+        "score_batch_mean": float(np.mean([d["score_batch"] for d in decisions])),
+        "speedup": float(full_steps / nfe.mean()),
+        "latency_ms_p50": float(np.percentile(lat, 50)),
+        "latency_ms_p95": float(np.percentile(lat, 95)),
+        "latency_ms_mean": float(lat.mean()),
+        "falcon_ms_mean": float(np.mean([d["falcon_ms"] or 0.0 for d in decisions])),
+        "reuse_rate": len(reused) / len(decisions),
+        "explore_rate": float(np.mean([bool(d["explored"]) for d in decisions])),
+        "decisions": len(decisions),
+        "wall_s": float(sum(e["wall_s"] for e in episodes)),
+        "buffer_kb_max": max(e["buffer_bytes"] for e in episodes) / 1024,
+        "peak_rss_mb": max(e["max_rss_mb"] for e in episodes),
+    }
+
+
+def run_arm(
+    env_name: str,
+    ckpt: str,
+    spec: RunSpec,
+    seeds: list[int],
+    workers: int,
+    log: Path | None,
+    resume: bool,
+    video_dir: str | None,
+    progress=None,
+) -> list[dict]:
+    """Run ``spec`` on ``seeds``; finished episodes go to the JSON-lines ``log`` as they end (resumable)."""
+    done: dict[int, dict] = {}
+    if log is not None and resume and log.exists():
+        for line in log.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a line cut by an interruption
+            if rec.get("run") == spec.key and rec["episode"]["seed"] in seeds:
+                done[rec["episode"]["seed"]] = rec["episode"]
+    todo = [s for s in seeds if s not in done]
+    threads = max(1, (os.cpu_count() or 1) // max(1, workers))
+    jobs = [(env_name, ckpt, spec.__dict__, s, threads, video_dir) for s in todo]
+    task_id = progress.add_task(spec.label, total=len(seeds), completed=len(done)) if progress else None
+    fh = log.open("a") if log is not None else None
+
+    def finish(rec: dict) -> None:
+        done[rec["seed"]] = rec
+        if fh:
+            fh.write(json.dumps({"run": spec.key, "episode": rec}) + "\n")
+            fh.flush()
+        if progress:
+            progress.advance(task_id)
+
+    try:
+        if workers <= 1 or len(jobs) <= 1:
+            for j in jobs:
+                finish(run_episode(j))
+        else:
+            with get_context("spawn").Pool(workers) as pool:
+                for rec in pool.imap_unordered(run_episode, jobs):
+                    finish(rec)
+    finally:
+        if fh:
+            fh.close()
+    return [done[s] for s in seeds]

@@ -1,0 +1,52 @@
+"""What the CLI knows per env: how to build it, its expert, its demo keys and observation adapter."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+TEST_SEED_START = 100_000
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    env_id: str
+    env_kwargs: dict
+    expert_name: str
+    expert_episode: Callable[[int], dict]
+    data_keys: tuple[str, ...]
+    obs_type: str
+    obs_from_data: Callable[[dict], np.ndarray]  # demo arrays -> policy obs [N, D_o]
+    obs_from_env: Callable[[np.ndarray], np.ndarray]  # env obs -> policy obs
+    max_steps: int
+
+
+def _pusht() -> Task:
+    from envs.pusht_expert import expert_episode
+
+    return Task(
+        name="pusht",
+        env_id="falcon/PushT-v0",
+        env_kwargs={"obs_type": "keypoints"},
+        expert_name="PushTExpert (simulated-push planner)",
+        expert_episode=expert_episode,
+        data_keys=("state", "keypoint", "action"),
+        obs_type="keypoints",
+        obs_from_data=lambda d: np.concatenate([d["keypoint"].reshape(len(d["keypoint"]), -1), d["state"][:, :2]], 1),
+        obs_from_env=lambda obs: obs[..., :20],
+        max_steps=300,
+    )
+
+
+TASKS: dict[str, Callable[[], Task]] = {"pusht": _pusht}
+
+
+def get_task(name: str) -> Task:
+    if name not in TASKS:
+        import typer
+
+        raise typer.BadParameter(f"unknown env {name!r}; available: {', '.join(TASKS)}")
+    return TASKS[name]()

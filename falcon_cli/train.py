@@ -1,0 +1,196 @@
+"""``falcon train``: a Diffusion-Policy-style ConditionalUnet1D on expert demos, sized for a CPU."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from checkpoints.policy import LinearNormalizer, build_net, save_policy
+from wrappers import make_alphas_cumprod
+
+from .dataset import read_episodes
+from .registry import get_task
+
+console = Console()
+
+
+def window_indices(episode_ends: np.ndarray, horizon: int, pad_before: int, pad_after: int) -> np.ndarray:
+    """Index windows [W, horizon] into the flat step arrays, edge-padded as Diffusion Policy's SequenceSampler."""
+    out = []
+    start = 0
+    for end in episode_ends:
+        length = int(end) - start
+        for s in range(-pad_before, length - horizon + pad_after + 1):
+            out.append(start + np.clip(np.arange(s, s + horizon), 0, length - 1))
+        start = int(end)
+    return np.asarray(out, dtype=np.int64)
+
+
+class EMA:
+    """Diffusion Policy's EMA: decay = 1 - (1 + step)^-0.75, capped at 0.9999."""
+
+    def __init__(self, model: torch.nn.Module, power: float = 0.75, max_decay: float = 0.9999) -> None:
+        self.model = copy.deepcopy(model).eval().requires_grad_(False)
+        self.power, self.max_decay, self.step = power, max_decay, 0
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        self.step += 1
+        decay = min(self.max_decay, max(0.0, 1 - (1 + self.step) ** -self.power))
+        for e, p in zip(self.model.parameters(), model.parameters(), strict=True):
+            e.mul_(decay).add_(p.detach(), alpha=1 - decay)
+        for e, b in zip(self.model.buffers(), model.buffers(), strict=True):
+            e.copy_(b)
+
+
+def train(
+    env: str = typer.Argument(..., help="Env the demos come from (pusht)."),
+    data: Path = typer.Option(Path("data/pusht.zarr"), help="Zarr replay buffer from `falcon collect`."),
+    out: Path = typer.Option(Path("results/pusht_ckpt"), help="Checkpoint directory to write."),
+    steps: int = typer.Option(20000, help="Gradient steps (training stops earlier at --minutes)."),
+    minutes: float = typer.Option(90.0, help="Wall-clock budget in minutes."),
+    batch_size: int = typer.Option(256),
+    lr: float = typer.Option(1e-4),
+    down_dims: str = typer.Option("64,128,256", help="UNet widths per level."),
+    kernel_size: int = typer.Option(5),
+    embed_dim: int = typer.Option(64, help="Diffusion-step embedding size."),
+    obs_steps: int = typer.Option(2),
+    horizon: int = typer.Option(16),
+    action_steps: int = typer.Option(8),
+    save_every: int = typer.Option(2000, help="Write the EMA checkpoint every N steps."),
+    seed: int = typer.Option(0),
+    threads: int = typer.Option(0, help="torch threads (0: all cores)."),
+    episodes: int = typer.Option(0, help="Use only the first N demos (0: all)."),
+) -> None:
+    """Train a chunked diffusion policy (DDPM 100 steps, squaredcos_cap_v2, epsilon, clip, EMA)."""
+    task = get_task(env)
+    if threads:
+        torch.set_num_threads(threads)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    arrays, ends, attrs = read_episodes(data, task.data_keys)
+    if episodes:
+        ends = ends[:episodes]
+        arrays = {k: v[: int(ends[-1])] for k, v in arrays.items()}
+    obs = torch.from_numpy(task.obs_from_data(arrays).astype(np.float32))
+    act = torch.from_numpy(arrays["action"].astype(np.float32))
+    obs_norm, act_norm = LinearNormalizer.fit(obs), LinearNormalizer.fit(act)
+    nobs, nact = obs_norm.normalize(obs), act_norm.normalize(act)
+    windows = torch.from_numpy(window_indices(ends, horizon, obs_steps - 1, action_steps - 1))
+    config = {
+        "env": env,
+        "obs_type": task.obs_type,
+        "obs_dim": obs.shape[1],
+        "action_dim": act.shape[1],
+        "obs_steps": obs_steps,
+        "horizon": horizon,
+        "action_steps": action_steps,
+        "action_start": obs_steps - 1,
+        "model": {
+            "type": "ConditionalUnet1D",
+            "down_dims": [int(d) for d in down_dims.split(",")],
+            "kernel_size": kernel_size,
+            "n_groups": 8,
+            "diffusion_step_embed_dim": embed_dim,
+            "cond_predict_scale": True,
+            "obs_as_global_cond": True,
+        },
+        "scheduler": {
+            "num_train_timesteps": 100,
+            "beta_schedule": "squaredcos_cap_v2",
+            "clip_sample": True,
+            "prediction_type": "epsilon",
+        },
+        "normalizer": {"obs": obs_norm.to_dict(), "action": act_norm.to_dict()},
+        "data": {
+            "path": str(data),
+            "episodes": len(ends),
+            "steps": int(ends[-1]),
+            "expert": attrs.get("expert"),
+            "seeds": [min(attrs.get("seeds", [0]) or [0]), max(attrs.get("seeds", [0]) or [0])],
+        },
+    }
+    net = build_net(config)
+    n_params = sum(p.numel() for p in net.parameters())
+    ema = EMA(net)
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, betas=(0.95, 0.999), weight_decay=1e-6)
+    warmup = 500
+
+    def lr_at(step: int) -> float:
+        if step < warmup:
+            return (step + 1) / warmup
+        return 0.5 * (1 + math.cos(math.pi * min(1.0, (step - warmup) / max(1, steps - warmup))))
+
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_at)
+    ac = make_alphas_cumprod(100, "squaredcos_cap_v2")
+    out.mkdir(parents=True, exist_ok=True)
+    log = (out / "train_log.csv").open("w")
+    log.write("step,loss,lr,elapsed_s\n")
+    console.print(
+        f"{len(ends)} demos, {len(windows)} windows, {n_params / 1e6:.2f}M parameters, "
+        f"{torch.get_num_threads()} threads"
+    )
+    t0 = time.time()
+    running = None
+    step = 0
+
+    def save(final: bool) -> None:
+        config["training"] = {
+            "steps": step,
+            "batch_size": batch_size,
+            "lr": lr,
+            "seed": seed,
+            "minutes": round((time.time() - t0) / 60, 1),
+            "parameters": n_params,
+            "final_loss_ema": running,
+            "finished": final,
+        }
+        save_policy(out, config, ema.model)
+
+    bar = Progress(
+        TextColumn("train {task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+    )
+    with bar:
+        task_id = bar.add_task("", total=steps)
+        for step in range(1, steps + 1):
+            idx = windows[torch.from_numpy(rng.integers(0, len(windows), batch_size))]
+            o = nobs[idx[:, :obs_steps]].flatten(1)
+            x0 = nact[idx]
+            t = torch.randint(0, 100, (batch_size,))
+            noise = torch.randn_like(x0)
+            a = ac[t][:, None, None]
+            xt = a.sqrt() * x0 + (1 - a).sqrt() * noise
+            loss = torch.nn.functional.mse_loss(net(xt, t, o), noise)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            ema.update(net)
+            running = loss.item() if running is None else 0.99 * running + 0.01 * loss.item()
+            if step % 50 == 0:
+                log.write(f"{step},{running:.5f},{sched.get_last_lr()[0]:.3e},{time.time() - t0:.1f}\n")
+                log.flush()
+                bar.update(task_id, completed=step, description=f"loss {running:.4f}")
+            if step % save_every == 0:
+                save(False)
+            if time.time() - t0 > minutes * 60:
+                console.print(f"time budget of {minutes} min reached at step {step}")
+                break
+    save(True)
+    log.close()
+    console.print(f"saved {out} after {step} steps in {(time.time() - t0) / 60:.1f} min, loss {running:.4f}")
+    (out / "train_summary.json").write_text(json.dumps(config["training"], indent=1))

@@ -10,10 +10,22 @@ BUNDLED = Path(__file__).parent
 
 
 def load_policy(path: str | Path) -> UnetPolicy:
-    """Load a checkpoint as a policy following the Falcon protocol (format detected from the files)."""
+    """Load a checkpoint as a policy following the Falcon protocol, detecting the format: our directory
+    (``config.json`` + ``model.safetensors``) or an original Diffusion Policy ``.ckpt`` (read without unpickling
+    anything but tensors and config containers).
+
+    Example::
+
+        >>> policy = load_policy("checkpoints/pusht")
+        >>> policy = load_policy("epoch=0550-test_mean_score=0.969.ckpt")
+    """
     path = Path(path)
     if not path.exists():
         raise CheckpointError(f"checkpoint not found: {path}")
+    if path.is_file() and path.name not in ("config.json", "model.safetensors"):
+        from .dp_loader import load_dp_policy
+
+        return load_dp_policy(path)
     return load_our_policy(path)
 
 

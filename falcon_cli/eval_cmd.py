@@ -29,7 +29,17 @@ def falcon_params(policy, solver: str, overrides: dict) -> dict:
 
 
 def load_checked(env: str, ckpt: Path):
-    """Load ``ckpt`` and refuse one made for another env or observation type."""
+    """Load ``ckpt`` and refuse one made for another env or observation type (a clear message, exit code 2)."""
+    from checkpoints import CheckpointError
+
+    try:
+        return _load_checked(env, ckpt)
+    except CheckpointError as e:
+        console.print(f"[bold red]error:[/] {e}")
+        raise typer.Exit(code=2) from e
+
+
+def _load_checked(env: str, ckpt: Path):
     from checkpoints import CheckpointError, load_policy
 
     task = get_task(env)

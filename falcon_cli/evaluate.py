@@ -74,8 +74,10 @@ def run_episode(job: tuple) -> dict:
     policy = _load(ckpt)
     falcon = FalconConfig(**spec.falcon) if spec.falcon else None
     agent = FalconActionChunkWrapper(policy, spec.solver, spec.steps, falcon=falcon, seed=seed)
-    env = gym.make(task.env_id, render_mode="rgb_array" if video_dir else None, **task.env_kwargs)
-    obs, info = env.reset(seed=seed)
+    env_kwargs = {**task.env_kwargs, **spec.extra.get("env_kwargs", {})}
+    env = gym.make(task.env_id, render_mode="rgb_array" if video_dir else None, **env_kwargs)
+    options = {"reset_to_state": spec.extra["reset_to_state"]} if "reset_to_state" in spec.extra else None
+    obs, info = env.reset(seed=seed, options=options)
     agent.reset(seed=seed)
     frames = [env.render()] if video_dir else None
     rewards, success, t0 = [0.0], False, time.perf_counter()

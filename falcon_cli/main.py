@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+from pathlib import Path
 
 import typer
 from rich.console import Console
@@ -37,8 +38,10 @@ def _register() -> None:
     app.command(help=expert.__doc__)(expert)
     app.command(help=train.__doc__)(train)
     from .eval_cmd import make_eval
+    from .plots import plot_app
     from .registry import TASKS
 
+    app.add_typer(plot_app, name="plot")
     for env in TASKS:
         cmd = make_eval(env)
         eval_app.command(name=env, help=cmd.__doc__)(cmd)
@@ -58,6 +61,23 @@ def version() -> None:
 
 
 _register()
+
+
+@app.command()
+def convert(
+    src: Path = typer.Argument(..., help="A Diffusion Policy .ckpt (or one of our checkpoints)."),
+    dst: Path = typer.Argument(..., help="Directory to write config.json + model.safetensors to."),
+) -> None:
+    """Convert a checkpoint to our safetensors + JSON format (read without running pickled code)."""
+    from checkpoints import load_policy, save_policy
+
+    policy = load_policy(src)
+    save_policy(dst, {k: v for k, v in policy.config.items() if k != "format"}, policy.net)
+    console.print(
+        f"wrote {dst} (env {policy.config.get('env')!r}, obs_dim {policy.obs_dim}, "
+        f"action_dim {policy.action_dim}, horizon {policy.horizon})"
+    )
+
 
 if __name__ == "__main__":
     app()

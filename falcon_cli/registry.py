@@ -19,6 +19,8 @@ class Task:
     expert_episode: Callable[[int], dict]
     data_keys: tuple[str, ...]
     obs_type: str
+    obs_dim: int
+    action_dim: int
     obs_from_data: Callable[[dict], np.ndarray]  # demo arrays -> policy obs [N, D_o]
     obs_from_env: Callable[[np.ndarray], np.ndarray]  # env obs -> policy obs
     max_steps: int
@@ -35,6 +37,8 @@ def _pusht() -> Task:
         expert_episode=expert_episode,
         data_keys=("state", "keypoint", "action"),
         obs_type="keypoints",
+        obs_dim=20,
+        action_dim=2,
         obs_from_data=lambda d: np.concatenate([d["keypoint"].reshape(len(d["keypoint"]), -1), d["state"][:, :2]], 1),
         obs_from_env=lambda obs: obs[..., :20],
         max_steps=300,

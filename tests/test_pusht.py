@@ -91,8 +91,10 @@ def test_expert_succeeds_on_test_seeds():
 
 def test_zarr_round_trip(tmp_path):
     rng = np.random.default_rng(0)
-    eps = [{"state": rng.normal(size=(n, 5)).astype(np.float32), "action": rng.normal(size=(n, 2)).astype(np.float32)}
-           for n in (5, 7, 3)]
+    eps = [
+        {"state": rng.normal(size=(n, 5)).astype(np.float32), "action": rng.normal(size=(n, 2)).astype(np.float32)}
+        for n in (5, 7, 3)
+    ]
     path = tmp_path / "d.zarr"
     append_episodes(path, eps[:2], ("state", "action"), {"seeds": [0, 1]})
     append_episodes(path, eps[2:], ("state", "action"), {"seeds": [0, 1, 2]})

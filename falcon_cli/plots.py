@@ -1,0 +1,163 @@
+"""``falcon plot``: trajectory diversity from a symmetric start, and Falcon's start-point heatmap."""
+
+from __future__ import annotations
+
+import json
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import typer
+from rich.console import Console
+
+from .eval_cmd import DEFAULT_STEPS, SOLVER_NAMES, falcon_params, load_checked
+from .evaluate import RunSpec, run_arm
+from .registry import TEST_SEED_START
+
+console = Console()
+plot_app = typer.Typer(
+    help="Plots: trajectory diversity (plain vs Falcon) and Falcon's start points.", no_args_is_help=True
+)
+
+# PushT's symmetric start: the T on the goal position, turned half a turn from the goal angle, and the agent on
+# its symmetry axis; turning it either way round is equally good (the paper's Fig. 3 setting)
+SYM_ANGLE = np.pi / 4 + np.pi
+SYM_AXIS = np.array([-np.sin(SYM_ANGLE), np.cos(SYM_ANGLE)])  # block-frame +y (bar -> stem) in the world
+SYM_BLOCK = np.array([256.0, 256.0])
+SYM_AGENT = SYM_BLOCK - 150 * SYM_AXIS
+SYM_STATE = [*SYM_AGENT, *SYM_BLOCK, SYM_ANGLE]
+
+
+def path_side(path: np.ndarray, steps: int = 80) -> int:
+    """+1 / -1: on which side of the T's symmetry axis the agent mostly travels during the first ``steps``."""
+    rel = path[:steps] - SYM_BLOCK
+    cross = rel[:, 0] * SYM_AXIS[1] - rel[:, 1] * SYM_AXIS[0]
+    return 1 if cross.mean() >= 0 else -1
+
+
+def mean_pairwise_distance(paths: list[np.ndarray], steps: int = 150) -> float:
+    """Mean over rollout pairs of the mean per-step distance (px) between agent paths (padded with their end)."""
+    fixed = [np.concatenate([p[:steps], np.repeat(p[-1:], max(0, steps - len(p)), 0)]) for p in paths]
+    return float(np.mean([np.linalg.norm(a - b, axis=1).mean() for a, b in combinations(fixed, 2)]))
+
+
+def _draw_scene(ax, size: int = 512) -> None:
+    from envs.pusht import render_scene
+
+    ax.imshow(render_scene(SYM_AGENT, np.array([*SYM_BLOCK, SYM_ANGLE]), size))
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+@plot_app.command("diversity")
+def diversity(
+    env: str = typer.Argument("pusht", help="Env (pusht)."),
+    ckpt: Path | None = typer.Option(None, help="Checkpoint (default: the bundled one)."),
+    solver: str = typer.Option("ddpm"),
+    steps: int | None = typer.Option(None),
+    rollouts: int = typer.Option(20, help="Rollouts per arm."),
+    out: Path = typer.Option(Path("results/pusht_diversity.png"), help="PNG to write (a JSON of the measures too)."),
+    workers: int = typer.Option(2),
+) -> None:
+    """From one symmetric PushT start, roll out plain and Falcon; plot agent paths and print diversity."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from checkpoints import bundled
+
+    if env != "pusht":
+        raise typer.BadParameter("the diversity plot is defined for pusht")
+    ckpt = ckpt or bundled(env)
+    policy = load_checked(env, ckpt)
+    key = SOLVER_NAMES[solver]
+    n = steps or DEFAULT_STEPS[key]
+    extra = {"reset_to_state": SYM_STATE, "env_kwargs": {"legacy": False}}
+    arms = [
+        RunSpec(key, n, None, f"{key}-{n}", extra),
+        RunSpec(key, n, falcon_params(policy, key, {}), f"{key}-{n} + Falcon", extra),
+    ]
+    seeds = list(range(TEST_SEED_START, TEST_SEED_START + rollouts))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5.3))
+    report = {"env": env, "checkpoint": str(ckpt), "start_state": SYM_STATE, "arms": []}
+    for ax, spec in zip(axes, arms, strict=True):
+        eps = run_arm(env, str(ckpt), spec, seeds, workers, None, False, None)
+        paths = [np.asarray(e["path"]) for e in eps]
+        sides = [path_side(p) for p in paths]
+        measures = {
+            "label": spec.label,
+            "rollouts": len(eps),
+            "share_left": sides.count(1) / len(sides),
+            "share_right": sides.count(-1) / len(sides),
+            "mean_pairwise_path_distance_px": mean_pairwise_distance(paths),
+            "success_rate": float(np.mean([e["success"] for e in eps])),
+            "nfe_mean": float(np.mean([d["nfe"] for e in eps for d in e["decisions"]])),
+        }
+        report["arms"].append(measures)
+        _draw_scene(ax)
+        for p, side in zip(paths, sides, strict=True):
+            ax.plot(p[:, 0], p[:, 1], color="tab:blue" if side > 0 else "tab:orange", alpha=0.6, lw=1)
+        ax.set_title(
+            f"{spec.label}: left {measures['share_left']:.0%} / right {measures['share_right']:.0%}\n"
+            f"pairwise path dist {measures['mean_pairwise_path_distance_px']:.0f} px, "
+            f"NFE {measures['nfe_mean']:.0f}",
+            fontsize=9,
+        )
+        console.print(measures)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    out.with_suffix(".json").write_text(json.dumps(report, indent=1))
+    console.print(f"wrote {out} and {out.with_suffix('.json')}")
+
+
+@plot_app.command("starts")
+def starts(
+    env: str = typer.Argument("pusht", help="Env (pusht)."),
+    ckpt: Path | None = typer.Option(None, help="Checkpoint (default: the bundled one)."),
+    solver: str = typer.Option("ddpm"),
+    steps: int | None = typer.Option(None),
+    seed: int = typer.Option(TEST_SEED_START, help="Test seed of the episode."),
+    out: Path = typer.Option(Path("results/pusht_starts.png")),
+) -> None:
+    """Falcon's start points over one episode: decision step x source decision step, colour = noise level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from checkpoints import bundled
+
+    ckpt = ckpt or bundled(env)
+    policy = load_checked(env, ckpt)
+    key = SOLVER_NAMES[solver]
+    n = steps or DEFAULT_STEPS[key]
+    spec = RunSpec(key, n, falcon_params(policy, key, {}), f"{key}-{n} + Falcon")
+    (ep,) = run_arm(env, str(ckpt), spec, [seed], 1, None, False, None)
+    decisions = ep["decisions"]
+    ta = policy.action_steps
+    m = len(decisions)
+    grid = np.full((m, m), np.nan)
+    fresh = []
+    for i, d in enumerate(decisions):
+        if d["source_step"] is None:
+            fresh.append(i)
+            grid[i, i] = d["start_timestep"]
+        else:
+            grid[i, d["source_step"] // ta] = d["start_timestep"]
+    fig, ax = plt.subplots(figsize=(6, 5))
+    im = ax.imshow(grid.T, origin="lower", cmap="viridis", vmin=0, vmax=len(policy.alphas_cumprod) - 1)
+    ax.scatter(fresh, fresh, marker="x", color="red", s=18, label="full chain from noise")
+    ax.set_xlabel("decision step")
+    ax.set_ylabel("source decision step of the start latent")
+    ax.set_title(
+        f"{spec.label}, seed {seed}: score {ep['score']:.2f}, NFE {np.mean([d['nfe'] for d in decisions]):.1f}",
+        fontsize=9,
+    )
+    fig.colorbar(im, label="timestep started from (noise level)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    console.print(f"wrote {out}: {m} decisions, {m - len(fresh)} restarted from the buffer")

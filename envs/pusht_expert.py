@@ -242,16 +242,19 @@ class PushTExpert:
         return self._plan.pop(0)
 
 
-def expert_episode(seed: int, max_steps: int = 300, obs_type: str = "keypoints") -> dict:
-    """Run the expert for one episode from reset seed ``seed``; return its per-step records and outcome.
+def expert_episode(
+    seed: int, max_steps: int = 300, reset_to_state: list[float] | None = None, legacy: bool = True
+) -> dict:
+    """Run the expert for one episode from reset seed ``seed`` (or ``reset_to_state``); return its records.
 
     Records (one row per env step, the observation before the action): ``state`` [T, 5], ``keypoint``
     [T, 9, 2], ``action`` [T, 2]; outcome: ``success``, ``max_reward``, ``final_reward``, ``steps``.
     """
     from .pusht import PushTEnv
 
-    env = PushTEnv(obs_type="state")
-    obs, info = env.reset(seed=seed)
+    env = PushTEnv(obs_type="state", legacy=legacy)
+    options = {"reset_to_state": reset_to_state} if reset_to_state is not None else None
+    obs, info = env.reset(seed=seed, options=options)
     expert = PushTExpert(seed=seed)
     states, keypoints, actions = [], [], []
     rewards = [0.0]

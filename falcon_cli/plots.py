@@ -59,7 +59,7 @@ def diversity(
     out: Path = typer.Option(Path("results/pusht_diversity.png"), help="PNG to write (a JSON of the measures too)."),
     workers: int = typer.Option(2),
 ) -> None:
-    """From one symmetric PushT start, roll out plain and Falcon; plot agent paths and print diversity."""
+    """From one symmetric PushT start, roll out the expert, plain and Falcon; plot agent paths, print diversity."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,10 +79,19 @@ def diversity(
         RunSpec(key, n, falcon_params(policy, key, {}), f"{key}-{n} + Falcon", extra),
     ]
     seeds = list(range(TEST_SEED_START, TEST_SEED_START + rollouts))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 5.3))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
     report = {"env": env, "checkpoint": str(ckpt), "start_state": SYM_STATE, "arms": []}
-    for ax, spec in zip(axes, arms, strict=True):
-        eps = run_arm(env, str(ckpt), spec, seeds, workers, None, False, None)
+    for ax, spec in zip(axes, [None, *arms], strict=True):
+        if spec is None:  # the scripted expert that made the demos, from the same start
+            from envs.pusht_expert import expert_episode
+
+            spec = RunSpec("expert", None, None, "scripted expert")
+            eps = [expert_episode(s, reset_to_state=SYM_STATE, legacy=False) for s in seeds]
+            for e in eps:
+                e["path"] = e["state"][:, :2]
+                e["decisions"] = [{"nfe": 0}]
+        else:
+            eps = run_arm(env, str(ckpt), spec, seeds, workers, None, False, None)
         paths = [np.asarray(e["path"]) for e in eps]
         sides = [path_side(p) for p in paths]
         measures = {
@@ -91,7 +100,7 @@ def diversity(
             "share_left": sides.count(1) / len(sides),
             "share_right": sides.count(-1) / len(sides),
             "mean_pairwise_path_distance_px": mean_pairwise_distance(paths),
-            "success_rate": float(np.mean([e["success"] for e in eps])),
+            "success_rate": float(np.mean([bool(e["success"]) for e in eps])),
             "nfe_mean": float(np.mean([d["nfe"] for e in eps for d in e["decisions"]])),
         }
         report["arms"].append(measures)

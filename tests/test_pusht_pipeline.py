@@ -104,7 +104,7 @@ def test_plots_are_written(tmp_path):
     )
     assert div.stat().st_size > 10_000
     measures = json.loads(div.with_suffix(".json").read_text())["arms"]
-    assert len(measures) == 2 and all(0 <= m["share_left"] <= 1 for m in measures)
+    assert len(measures) == 3 and all(0 <= m["share_left"] <= 1 for m in measures)
     starts = tmp_path / "starts.png"
     _ok(["plot", "starts", "pusht", "--solver", "ddim", "--steps", "8", "--out", str(starts)])
     assert starts.stat().st_size > 10_000

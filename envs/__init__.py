@@ -7,3 +7,5 @@ from gymnasium.envs.registration import register, registry
 
 if "falcon/PushT-v0" not in registry:
     register(id="falcon/PushT-v0", entry_point="envs.pusht:PushTEnv", max_episode_steps=300)
+if "falcon/BlockPush-v0" not in registry:
+    register(id="falcon/BlockPush-v0", entry_point="envs.blockpush:BlockPushEnv", max_episode_steps=350)

@@ -1,0 +1,100 @@
+"""BlockPush env and oracle."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import envs  # noqa: F401
+from envs.blockpush import BlockPushEnv
+from envs.blockpush_oracle import oracle_episode
+
+VECTORS = {
+    0: [0.40976, -0.13544, 1.8507, 0.30784, -0.26516, 2.88418, 0.51981, 0.20283, 0.07969, 0.28418, 0.19575, 0.01365],
+    1: [0.38341, -0.1339, 3.14135, 0.49365, -0.25597, 1.65891, 0.52365, 0.20494, 0.06903, 0.27773, 0.19339, 0.03572],
+    100000: [
+        0.35751,
+        -0.19752,
+        2.07495,
+        0.46191,
+        -0.15638,
+        2.18112,
+        0.52491,
+        0.19781,
+        0.04236,
+        0.27923,
+        0.19471,
+        0.10438,
+    ],
+}
+
+
+@pytest.mark.parametrize("seed", sorted(VECTORS))
+def test_reset_matches_original_draws(seed):
+    obs, info = gym.make("falcon/BlockPush-v0").reset(seed=seed)
+    blocks_targets = np.concatenate([obs[:6], obs[10:]])
+    assert np.allclose(blocks_targets, VECTORS[seed], atol=1e-4)
+    assert np.allclose(obs[6:10], [0.3, -0.4, 0.3, -0.4])
+    assert all(info[k] == -1 for k in ("TARGET_0_0", "TARGET_1_1"))
+
+
+def test_determinism_same_seed_same_actions():
+    acts = np.random.default_rng(0).uniform(-0.03, 0.03, size=(80, 2))
+    runs = []
+    for _ in range(2):
+        env = BlockPushEnv()
+        env.reset(seed=5)
+        runs.append(np.stack([env.step(a)[0] for a in acts]))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def _place(env: BlockPushEnv, b0, b1) -> None:
+    env.sim.set_state(np.array([0.2, -0.45]), [np.array([*b0, 0.0]), np.array([*b1, 0.0])])
+
+
+def test_rewards_and_events_on_constructed_states():
+    env = BlockPushEnv()
+    env.reset(seed=0)
+    t0, t1 = env.targets[0, :2], env.targets[1, :2]
+    _place(env, t0 + 0.01, (0.4, -0.3))  # block 0 enters target 0
+    _, r, done, _, info = env.step(np.zeros(2))
+    assert r == pytest.approx(0.49) and not done and info["TARGET_0_0"] > 0 and info["entries"] == [(0, 0)]
+    _, r, _, _, _ = env.step(np.zeros(2))
+    assert r == 0.0  # each (block, target) entry pays once
+    _place(env, t0, t1)  # block 1 joins target 1: both in different targets
+    _, r, done, _, info = env.step(np.zeros(2))
+    assert r == pytest.approx(0.51) and done and info["is_success"] and info["entries"] == [(0, 0), (1, 1)]
+
+
+def test_both_blocks_in_one_target_is_not_success():
+    env = BlockPushEnv()
+    env.reset(seed=0)
+    t0 = env.targets[0, :2]
+    _place(env, t0 + [0.0, 0.025], t0 - [0.0, 0.025])
+    _, r, done, _, info = env.step(np.zeros(2))
+    assert r == pytest.approx(0.98) and done and not info["is_success"]
+
+
+def test_workspace_clip_and_abs_action():
+    env = BlockPushEnv()
+    env.reset(seed=0)
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.1, -0.1]))
+    assert np.allclose(obs[8:10], [0.70, -0.50])
+    env = BlockPushEnv(abs_action=True)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([0.25, 0.1]))
+    assert np.allclose(obs[8:10], [0.25, 0.1]) and np.allclose(obs[6:8], [0.25, 0.1])
+
+
+def test_check_env():
+    check_env(BlockPushEnv(render_mode="rgb_array"), skip_render_check=False)
+
+
+def test_oracle_reaches_both_targets():
+    for seed in (100000, 100001, 100002):
+        ep = oracle_episode(seed)
+        assert ep["success"] and len(ep["entries"]) == 2
+        assert ep["entries"][0][0] in (0, 1)

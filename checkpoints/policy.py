@@ -120,11 +120,15 @@ def build_net(config: dict) -> ConditionalUnet1D:
     )
 
 
-def save_policy(path: str | Path, config: dict, net: torch.nn.Module) -> Path:
-    """Write ``path/model.safetensors`` and ``path/config.json``."""
+def save_policy(path: str | Path, config: dict, net: torch.nn.Module, dtype: torch.dtype = torch.float32) -> Path:
+    """Write ``path/model.safetensors`` (weights stored as ``dtype``; float16 halves the file) and
+    ``path/config.json``. Loading always computes in float32."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}
+    state = {
+        k: v.detach().to(dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
+        for k, v in net.state_dict().items()
+    }
     save_file(state, str(path / "model.safetensors"))
     (path / "config.json").write_text(json.dumps({"format": FORMAT, **config}, indent=1))
     return path

@@ -67,12 +67,16 @@ _register()
 def convert(
     src: Path = typer.Argument(..., help="A Diffusion Policy .ckpt (or one of our checkpoints)."),
     dst: Path = typer.Argument(..., help="Directory to write config.json + model.safetensors to."),
+    half: bool = typer.Option(False, help="Store the weights as float16 (half the size; computed in float32)."),
 ) -> None:
     """Convert a checkpoint to our safetensors + JSON format (read without running pickled code)."""
+    import torch
+
     from checkpoints import load_policy, save_policy
 
     policy = load_policy(src)
-    save_policy(dst, {k: v for k, v in policy.config.items() if k != "format"}, policy.net)
+    config = {k: v for k, v in policy.config.items() if k != "format"}
+    save_policy(dst, config, policy.net, torch.float16 if half else torch.float32)
     console.print(
         f"wrote {dst} (env {policy.config.get('env')!r}, obs_dim {policy.obs_dim}, "
         f"action_dim {policy.action_dim}, horizon {policy.horizon})"

@@ -25,6 +25,7 @@ K_P, K_V = 100.0, 20.0
 AGENT_RADIUS = 15.0
 GOAL_POSE = np.array([256.0, 256.0, np.pi / 4])
 SUCCESS_COVERAGE = 0.95
+OBS_MARGIN = 64.0
 BAR = [(-60.0, 0.0), (60.0, 0.0), (60.0, 30.0), (-60.0, 30.0)]
 STEM = [(-15.0, 30.0), (15.0, 30.0), (15.0, 120.0), (-15.0, 120.0)]
 WALLS = [((5, 506), (5, 5)), ((5, 5), (506, 5)), ((506, 5), (506, 506)), ((5, 506), (506, 506))]
@@ -163,12 +164,16 @@ class PushTEnv(gym.Env):
         self.obs_type, self.render_mode, self.render_size = obs_type, render_mode, render_size
         self.legacy, self.keypoint_visible_rate = legacy, keypoint_visible_rate
         self.action_space = spaces.Box(0, WINDOW, shape=(2,), dtype=np.float64)
+        # Diffusion Policy declares positions in [0, 512], but its legacy reset can start the T a little outside
+        # the window (522 px seen over 3000 seeds); the bounds below leave room for that.
+        lo, hi = -OBS_MARGIN, WINDOW + OBS_MARGIN
         if obs_type == "state":
             self.observation_space = spaces.Box(
-                np.zeros(5), np.array([WINDOW, WINDOW, WINDOW, WINDOW, 2 * np.pi]), dtype=np.float64
+                np.array([lo, lo, lo, lo, 0.0]), np.array([hi, hi, hi, hi, 2 * np.pi]), dtype=np.float64
             )
         else:
-            low, high = np.zeros(40), np.concatenate([np.full(20, float(WINDOW)), np.ones(20)])
+            low = np.concatenate([np.full(20, lo), np.zeros(20)])
+            high = np.concatenate([np.full(20, hi), np.ones(20)])
             self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self.sim = PushTSim()
         self._reset_rng: np.random.RandomState | None = None

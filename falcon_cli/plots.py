@@ -79,7 +79,7 @@ def diversity(
         RunSpec(key, n, falcon_params(policy, key, {}), f"{key}-{n} + Falcon", extra),
     ]
     seeds = list(range(TEST_SEED_START, TEST_SEED_START + rollouts))
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.8))
     report = {"env": env, "checkpoint": str(ckpt), "start_state": SYM_STATE, "arms": []}
     for ax, spec in zip(axes, [None, *arms], strict=True):
         if spec is None:  # the scripted expert that made the demos, from the same start

@@ -185,6 +185,8 @@ def run_arm(
     jobs = [(env_name, ckpt, spec.__dict__, s, threads, video_dir) for s in todo]
     task_id = progress.add_task(spec.label, total=len(seeds), completed=len(done)) if progress else None
     fh = log.open("a") if log is not None else None
+    if fh and log.stat().st_size and not log.read_bytes().endswith(b"\n"):
+        fh.write("\n")  # the last line was cut by an interruption: start a new one
 
     def finish(rec: dict) -> None:
         done[rec["seed"]] = rec

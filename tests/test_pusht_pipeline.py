@@ -77,7 +77,12 @@ def test_resume_keeps_finished_episodes(tmp_path):
     assert len(first) == 2
     log.write_text(first[0] + "\n" + first[1][: len(first[1]) // 2])  # as if killed while writing episode 2
     _ok(["eval", "pusht", "--episodes", "2", "--no-falcon", "--json", str(out), "--resume", *FAST])
-    lines = [json.loads(x) for x in log.read_text().splitlines() if x.endswith("}")]
+    lines = []
+    for x in log.read_text().splitlines():
+        try:
+            lines.append(json.loads(x))
+        except json.JSONDecodeError:
+            pass  # the line cut by the interruption stays behind, unreadable
     assert [rec["episode"]["seed"] for rec in lines] == [100000, 100001]
     report = json.loads(out.read_text())
     assert report["runs"][0]["episodes"][0] == json.loads(first[0])["episode"]

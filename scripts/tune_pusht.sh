@@ -24,10 +24,13 @@ run ddim_plain --solver ddim --no-falcon
 run ddim_literal --solver ddim --epsilon 0.05 --delta 0.1 --k-min 10 --kappa 1 --no-shift
 run ddim_shift_k30 --solver ddim --epsilon 0.05 --delta 0.1 --k-min 30 --kappa 1 --shift
 run ddim_shift_k50 --solver ddim --epsilon 0.05 --delta 0.1 --k-min 50 --kappa 1 --shift
+run ddim_shift_k70 --solver ddim --epsilon 0.05 --delta 0.1 --k-min 70 --kappa 1 --shift
+run ddim_shift_k50_eps03 --solver ddim --epsilon 0.03 --delta 0.1 --k-min 50 --kappa 1 --shift
 run dpm_plain --solver dpmsolver --no-falcon
 run dpm_literal --solver dpmsolver --epsilon 0.05 --delta 0.1 --k-min 10 --kappa 1 --no-shift
 run dpm_shift_k30 --solver dpmsolver --epsilon 0.05 --delta 0.1 --k-min 30 --kappa 1 --shift
 run dpm_shift_k50 --solver dpmsolver --epsilon 0.05 --delta 0.1 --k-min 50 --kappa 1 --shift
+run dpm_shift_k70 --solver dpmsolver --epsilon 0.05 --delta 0.1 --k-min 70 --kappa 1 --shift
 .venv/bin/python - <<'PY'
 import json, pathlib
 for p in sorted(pathlib.Path("results/tune").glob("*.json")):

@@ -8,30 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from .dataset import append_episodes
 from .registry import TEST_SEED_START, get_task
-
-console = Console()
-
-
-def _progress() -> Progress:
-    return Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console,
-    )
+from .ui import console, progress_bar
 
 
 def run_expert(episode_fn: Callable[[int], dict], seeds: list[int], workers: int, label: str) -> list[dict]:
     """Run ``episode_fn`` over ``seeds`` on ``workers`` processes with a progress bar (results in seed order)."""
     out: list[dict] = []
-    with _progress() as bar:
+    with progress_bar() as bar:
         task = bar.add_task(label, total=len(seeds))
         if workers <= 1:
             for s in seeds:

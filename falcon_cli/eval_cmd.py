@@ -6,14 +6,12 @@ import json
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from .evaluate import RunSpec, run_arm, summarize
 from .registry import TEST_SEED_START, get_task
+from .ui import console, progress_bar
 
-console = Console()
 SOLVER_NAMES = {"ddpm": "ddpm", "ddim": "ddim", "dpmsolver": "dpmsolver++", "dpmsolver++": "dpmsolver++"}
 DEFAULT_STEPS = {"ddpm": 100, "ddim": 16, "dpmsolver++": 16}
 
@@ -138,14 +136,7 @@ def make_eval(env: str):
         if not resume and log.exists():
             log.unlink()
         rows, runs = [], []
-        progress = Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TimeRemainingColumn(),
-            console=console,
-        )
+        progress = progress_bar()
         with progress:
             for spec in arms:
                 eps = run_arm(

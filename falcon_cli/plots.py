@@ -8,13 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import typer
-from rich.console import Console
 
 from .eval_cmd import DEFAULT_STEPS, SOLVER_NAMES, falcon_params, load_checked
 from .evaluate import RunSpec, run_arm
 from .registry import TEST_SEED_START
+from .ui import console
 
-console = Console()
 plot_app = typer.Typer(
     help="Plots: trajectory diversity (plain vs Falcon) and Falcon's start points.", no_args_is_help=True
 )

@@ -11,16 +11,13 @@ from pathlib import Path
 import numpy as np
 import torch
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from checkpoints.policy import LinearNormalizer, build_net, save_policy
 from wrappers import make_alphas_cumprod
 
 from .dataset import read_episodes
 from .registry import get_task
-
-console = Console()
+from .ui import console, progress_bar
 
 
 def window_indices(episode_ends: np.ndarray, horizon: int, pad_before: int, pad_after: int) -> np.ndarray:
@@ -156,14 +153,7 @@ def train(
         }
         save_policy(out, config, ema.model)
 
-    bar = Progress(
-        TextColumn("train {task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console,
-    )
+    bar = progress_bar("train {task.description}")
     with bar:
         task_id = bar.add_task("", total=steps)
         for step in range(1, steps + 1):

@@ -95,6 +95,13 @@ def expert(
         f"mean max reward {np.mean([r['max_reward'] for r in results]):.3f}, "
         f"mean steps {np.mean([r['steps'] for r in results]):.1f}"
     )
+    if "mode" in results[0]:
+        names = ["1-1", "1-2", "2-1", "2-2"]  # first block -> its target
+        counts = np.bincount([r["mode"] for r in results], minlength=4)
+        console.print(
+            "modes (first block-target): "
+            + ", ".join(f"{n} {c / len(results):.0%}" for n, c in zip(names, counts, strict=True))
+        )
     failed = [r["seed"] for r in results if not r["success"]]
     if failed:
         console.print(f"failed seeds: {failed}")

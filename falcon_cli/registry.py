@@ -45,12 +45,32 @@ def _pusht() -> Task:
     )
 
 
-TASKS: dict[str, Callable[[], Task]] = {"pusht": _pusht}
+def _blockpush() -> Task:
+    from envs.blockpush_oracle import oracle_episode
+
+    return Task(
+        name="blockpush",
+        env_id="falcon/BlockPush-v0",
+        env_kwargs={},
+        expert_name="BlockPushOracle (multimodal oriented push)",
+        expert_episode=oracle_episode,
+        data_keys=("obs", "action"),
+        obs_type="state",
+        obs_dim=16,
+        action_dim=2,
+        obs_from_data=lambda d: d["obs"],
+        obs_from_env=lambda obs: obs,
+        max_steps=350,
+    )
+
+
+TASKS: dict[str, Callable[[], Task]] = {"pusht": _pusht}  # envs with `falcon eval`
+DEMO_TASKS: dict[str, Callable[[], Task]] = {**TASKS, "blockpush": _blockpush}  # envs with an expert
 
 
 def get_task(name: str) -> Task:
-    if name not in TASKS:
+    if name not in DEMO_TASKS:
         import typer
 
-        raise typer.BadParameter(f"unknown env {name!r}; available: {', '.join(TASKS)}")
-    return TASKS[name]()
+        raise typer.BadParameter(f"unknown env {name!r}; available: {', '.join(DEMO_TASKS)}")
+    return DEMO_TASKS[name]()

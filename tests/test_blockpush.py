@@ -98,3 +98,16 @@ def test_oracle_reaches_both_targets():
         ep = oracle_episode(seed)
         assert ep["success"] and len(ep["entries"]) == 2
         assert ep["entries"][0][0] in (0, 1)
+
+
+def test_collect_blockpush_demos(tmp_path):
+    from typer.testing import CliRunner
+
+    from falcon_cli.dataset import read_episodes
+    from falcon_cli.main import app
+
+    out = tmp_path / "bp.zarr"
+    result = CliRunner().invoke(app, ["collect", "blockpush", "--episodes", "3", "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    data, ends, attrs = read_episodes(out, ("obs", "action"))
+    assert len(ends) == 3 and data["obs"].shape == (ends[-1], 16) and attrs["seeds"] == [0, 1, 2]

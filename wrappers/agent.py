@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,7 +41,6 @@ class _EnvState:
     decisions: int = 0
     reference: torch.Tensor | None = None
     fresh: bool = True
-    extra: dict = field(default_factory=dict)
 
 
 class FalconActionChunkWrapper:

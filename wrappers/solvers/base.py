@@ -8,7 +8,7 @@ vectorized over a batch whose members may sit at different grid indices.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -20,7 +20,6 @@ class SolverState:
 
     prev_x0: torch.Tensor | None = None
     has_prev: torch.Tensor | None = None
-    extra: dict = field(default_factory=dict)
 
 
 class Solver:

@@ -178,6 +178,7 @@ def dp_config(cfg: dict) -> dict:
         "obs_type": OBS_TYPES.get(env, "state"),
         "obs_dim": int(pol["obs_dim"]),
         "action_dim": int(pol["action_dim"]),
+        "abs_action": bool(str(task).endswith("_abs") or cfg.get("task", {}).get("abs_action", False)),
         "obs_steps": n_obs,
         "horizon": int(pol["horizon"]),
         "action_steps": int(pol["n_action_steps"]),

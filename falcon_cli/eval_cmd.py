@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.table import Table
 
 from .evaluate import RunSpec, run_arm, summarize
+from .modes import bootstrap_jsd, permutation_p
 from .registry import TEST_SEED_START, get_task
 from .ui import console, progress_bar
 
@@ -48,11 +50,17 @@ def _load_checked(env: str, ckpt: Path):
             f"{ckpt} was made for env {got_env!r} with {got_obs!r} observations, "
             f"but `falcon eval {env}` needs env {env!r} with {task.obs_type!r} observations"
         )
+    if (policy.obs_dim, policy.action_dim) != (task.obs_dim, task.action_dim):
+        raise CheckpointError(
+            f"{ckpt} takes {policy.obs_dim}-dim observations and gives {policy.action_dim}-dim actions, "
+            f"but {env} has {task.obs_dim}-dim observations and {task.action_dim}-dim actions"
+        )
     return policy
 
 
-def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]]) -> None:
-    """Print one column per arm (plain and Falcon side by side), one row per measure."""
+def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]], compared: dict | None = None) -> None:
+    """Print one column per arm (plain and Falcon side by side), one row per measure (modes where the env has them)."""
+    task = get_task(env)
     table = Table(title=f"falcon eval {env} ({ckpt}), {rows[0][1]['episodes']} episodes")
     table.add_column("measure")
     for spec, _ in rows:
@@ -66,7 +74,7 @@ def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]]) -> None:
     measures = [
         ("mean score", lambda sp, s: f"{s['mean_score']:.3f} ± {s['score_ci95']:.3f}"),
         (
-            "success (95% CI)",
+            f"{task.success_name} (95% CI)",
             lambda sp, s: f"{s['success_rate']:.0%} ({s['success_ci95'][0]:.0%}-{s['success_ci95'][1]:.0%})",
         ),
         ("NFE total / decision", lambda sp, s: f"{s['nfe_mean']:.1f} ± {s['nfe_std']:.1f}"),
@@ -80,9 +88,39 @@ def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]]) -> None:
         ("Falcon buffer memory", lambda sp, s: f"{s['buffer_kb_max']:.1f} KB"),
         ("peak RSS", lambda sp, s: f"{s['peak_rss_mb']:.0f} MB"),
     ]
+    if "p1" in rows[0][1]:
+        measures.insert(1, ("p1", lambda sp, s: f"{s['p1']:.0%}"))
+    if task.modes:
+        for i, label in enumerate(task.modes):
+            measures.append(
+                (f"mode {label}", lambda sp, s, i=i: f"{s['modes']['freq'][i]:.0%} ({s['modes']['counts'][i]})")
+            )
+        measures.append(("no mode reached", lambda sp, s: f"{s['modes']['no_mode']}"))
+        measures.append(
+            (
+                "mode entropy (bits)",
+                lambda sp, s: f"{s['modes']['entropy_bits']:.2f} / {s['modes']['max_entropy_bits']:.0f}",
+            )
+        )
     for name, fmt in measures:
         table.add_row(name, *[fmt(spec, s) for spec, s in rows])
     console.print(table)
+    if compared and np.isnan(compared["jsd_bits"]):
+        console.print("modes, plain vs Falcon: no episode of one arm reached a mode, so the JSD is undefined")
+    elif compared:
+        lo, hi = compared["jsd_ci95"]
+        console.print(
+            f"modes, plain vs Falcon: Jensen-Shannon divergence {compared['jsd_bits']:.3f} bits "
+            f"(bootstrap 95% CI {lo:.3f}-{hi:.3f}); permutation p = {compared['permutation_p']:.2f} "
+            "(small p: Falcon changed the mode distribution)"
+        )
+
+
+def compare_modes(plain: list[dict], falcon: list[dict], labels: tuple[str, ...]) -> dict:
+    """JSD between plain and Falcon mode distributions, its bootstrap 95% CI and a permutation p-value."""
+    a, b = [e.get("mode") for e in plain], [e.get("mode") for e in falcon]
+    jsd, ci = bootstrap_jsd(a, b, labels)
+    return {"jsd_bits": jsd, "jsd_ci95": list(ci), "permutation_p": permutation_p(a, b, labels)}
 
 
 def make_eval(env: str):
@@ -108,6 +146,7 @@ def make_eval(env: str):
         from checkpoints import bundled
 
         ckpt = ckpt or bundled(env)
+        task = get_task(env)
         key = SOLVER_NAMES.get(solver.lower())
         if key is None:
             raise typer.BadParameter(f"--solver must be ddpm, ddim or dpmsolver, got {solver!r}")
@@ -142,16 +181,27 @@ def make_eval(env: str):
                 eps = run_arm(
                     env, str(ckpt), spec, seeds, workers, log, resume, str(video) if video else None, progress
                 )
-                summary = summarize(eps, n)
+                summary = summarize(eps, n, task.modes)
                 rows.append((spec, summary))
                 runs.append({"solver": key, "steps": n, "falcon": spec.falcon, "summary": summary, "episodes": eps})
-        show(env, ckpt, rows)
+        compared = (
+            compare_modes(runs[0]["episodes"], runs[1]["episodes"], task.modes) if task.modes and compare else None
+        )
+        show(env, ckpt, rows, compared)
         if falcon and params:
             console.print(f"Falcon parameters: {params}")
         if json_path:
             json_path.parent.mkdir(parents=True, exist_ok=True)
             json_path.write_text(
-                json.dumps({"env": env, "checkpoint": str(ckpt), "seeds": [seed, seed + episodes - 1], "runs": runs})
+                json.dumps(
+                    {
+                        "env": env,
+                        "checkpoint": str(ckpt),
+                        "seeds": [seed, seed + episodes - 1],
+                        "runs": runs,
+                        **({"modes_plain_vs_falcon": compared} if compared else {}),
+                    }
+                )
             )
             console.print(f"wrote {json_path}")
 

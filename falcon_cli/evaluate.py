@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .modes import mode_report
+
 DECISION_KEYS = (
     "nfe",
     "nfe_denoise",
@@ -75,6 +77,8 @@ def run_episode(job: tuple) -> dict:
     falcon = FalconConfig(**spec.falcon) if spec.falcon else None
     agent = FalconActionChunkWrapper(policy, spec.solver, spec.steps, falcon=falcon, seed=seed)
     env_kwargs = {**task.env_kwargs, **spec.extra.get("env_kwargs", {})}
+    if policy.config.get("abs_action"):
+        env_kwargs["abs_action"] = True  # Diffusion Policy's *_abs checkpoints command absolute positions
     env = gym.make(task.env_id, render_mode="rgb_array" if video_dir else None, **env_kwargs)
     options = {"reset_to_state": spec.extra["reset_to_state"]} if "reset_to_state" in spec.extra else None
     obs, info = env.reset(seed=seed, options=options)
@@ -100,10 +104,13 @@ def run_episode(job: tuple) -> dict:
         Path(video_dir).mkdir(parents=True, exist_ok=True)
         imageio.mimsave(Path(video_dir) / f"{env_name}_{spec.label or spec.solver}_{seed}.gif", frames, duration=0.1)
     decisions = [{k: d.get(k) for k in DECISION_KEYS} for d in agent.decision_stats]
+    extra = task.outcome(rewards, info) if task.outcome else {}
+    success = bool(extra.get(task.success_name, success))
     return {
         "seed": seed,
-        "score": max(rewards),
+        "score": task.score(rewards),
         "success": success,
+        **extra,
         "steps": len(rewards) - 1,
         "wall_s": wall,
         "buffer_bytes": agent.buffer_bytes,
@@ -124,8 +131,8 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def summarize(episodes: list[dict], full_steps: int) -> dict:
-    """Aggregate episode records: score, success with CI, NFE (denoise/scoring/total), latency, memory."""
+def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()) -> dict:
+    """Aggregate episode records: score, success with CI, NFE (denoise/scoring/total), latency, memory, modes."""
     decisions = [d for e in episodes for d in e["decisions"]]
     nfe = np.array([d["nfe"] for d in decisions], dtype=float)
     lat = np.array([d["latency_ms"] for d in decisions], dtype=float)
@@ -156,6 +163,8 @@ def summarize(episodes: list[dict], full_steps: int) -> dict:
         "wall_s": float(sum(e["wall_s"] for e in episodes)),
         "buffer_kb_max": max(e["buffer_bytes"] for e in episodes) / 1024,
         "peak_rss_mb": max(e["max_rss_mb"] for e in episodes),
+        **({"p1": float(np.mean([e["p1"] for e in episodes]))} if "p1" in episodes[0] else {}),
+        **({"modes": mode_report([e.get("mode") for e in episodes], modes)} if modes else {}),
     }
 
 

@@ -24,6 +24,23 @@ class Task:
     obs_from_data: Callable[[dict], np.ndarray]  # demo arrays -> policy obs [N, D_o]
     obs_from_env: Callable[[np.ndarray], np.ndarray]  # env obs -> policy obs
     max_steps: int
+    score: Callable[[list[float]], float] = max  # step rewards -> episode score (Diffusion Policy's runner rule)
+    outcome: Callable[[list[float], dict], dict] | None = None  # extra per-episode fields (p1, mode, ...)
+    modes: tuple[str, ...] = ()  # mode labels for the multimodality report
+    success_name: str = "success"
+
+
+def unique_reward_sum(rewards: list[float]) -> float:
+    """BlockPush's score: the sum of the distinct step rewards (0, 0.49, 0.51 or 1.0; ENV_FACTS 2)."""
+    return float(sum(set(rewards)))
+
+
+def blockpush_outcome(rewards: list[float], info: dict) -> dict:
+    """p1 / p2 and the mode: which block entered which target first (``"1-2"``: block 1 into target 2)."""
+    total = unique_reward_sum(rewards)
+    entries = [tuple(int(v) for v in e) for e in info.get("entries", [])]
+    mode = f"{entries[0][0] + 1}-{entries[0][1] + 1}" if entries else None
+    return {"p1": total > 0.4, "p2": total > 0.9, "mode": mode, "entries": entries}
 
 
 def _pusht() -> Task:
@@ -61,11 +78,15 @@ def _blockpush() -> Task:
         obs_from_data=lambda d: d["obs"],
         obs_from_env=lambda obs: obs,
         max_steps=350,
+        score=unique_reward_sum,
+        outcome=blockpush_outcome,
+        modes=("1-1", "1-2", "2-1", "2-2"),
+        success_name="p2",
     )
 
 
-TASKS: dict[str, Callable[[], Task]] = {"pusht": _pusht}  # envs with `falcon eval`
-DEMO_TASKS: dict[str, Callable[[], Task]] = {**TASKS, "blockpush": _blockpush}  # envs with an expert
+TASKS: dict[str, Callable[[], Task]] = {"pusht": _pusht, "blockpush": _blockpush}  # envs with `falcon eval`
+DEMO_TASKS: dict[str, Callable[[], Task]] = {**TASKS}  # envs with an expert
 
 
 def get_task(name: str) -> Task:

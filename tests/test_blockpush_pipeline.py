@@ -1,0 +1,65 @@
+"""BlockPush end to end through the CLI: smoke eval --compare on the bundled checkpoint, mode report, plot."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from checkpoints import bundled, load_policy
+from falcon_cli.main import app
+
+runner = CliRunner()
+FAST = ["--solver", "ddim", "--steps", "8", "--workers", "1"]
+
+
+def _ok(args: list[str]):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output + repr(result.exception)
+    return result
+
+
+def test_eval_compare_reports_modes_and_jsd(tmp_path):
+    out = tmp_path / "eval.json"
+    result = _ok(["eval", "blockpush", "--episodes", "2", "--compare", "--json", str(out), *FAST])
+    text = " ".join(result.output.split())
+    assert "mode entropy (bits)" in text and "p2 (95% CI)" in text
+    assert "Jensen-Shannon" in text or "JSD is undefined" in text
+    report = json.loads(out.read_text())
+    plain, falcon = report["runs"]
+    for run in (plain, falcon):
+        s = run["summary"]
+        assert s["modes"]["labels"] == ["1-1", "1-2", "2-1", "2-2"]
+        assert sum(s["modes"]["counts"]) + s["modes"]["no_mode"] == 2
+        assert 0.0 <= s["modes"]["entropy_bits"] <= 2.0 and 0.0 <= s["p1"] <= 1.0
+        for e in run["episodes"]:
+            assert e["score"] in (0.0, 0.49, 0.51, 1.0)  # the sum of distinct step rewards
+            assert e["p1"] == (e["score"] > 0.4) and e["success"] == e["p2"] == (e["score"] > 0.9)
+            assert (e["mode"] is None) == (not e["entries"])
+    assert set(report["modes_plain_vs_falcon"]) == {"jsd_bits", "jsd_ci95", "permutation_p"}
+
+
+def test_modes_plot_from_an_eval_json(tmp_path):
+    out = tmp_path / "eval.json"
+    _ok(["eval", "blockpush", "--episodes", "2", "--compare", "--json", str(out), *FAST])
+    png = tmp_path / "modes.png"
+    _ok(["plot", "modes", "blockpush", "--from-json", str(out), "--out", str(png)])
+    assert png.stat().st_size > 10_000
+    arms = json.loads(png.with_suffix(".json").read_text())["arms"]
+    assert [a["label"] for a in arms] == ["scripted expert", "ddim-8", "ddim-8 + Falcon"]
+    assert sum(arms[0]["counts"]) == 2  # the oracle reaches a mode on every seed
+
+
+def test_pusht_checkpoint_is_refused_by_blockpush_eval():
+    result = runner.invoke(app, ["eval", "blockpush", "--ckpt", str(bundled("pusht")), "--episodes", "1", *FAST])
+    assert result.exit_code == 2 and "made for env 'pusht'" in " ".join(result.output.split())
+
+
+def test_bundled_blockpush_checkpoint_is_small_and_records_falcon_defaults():
+    path = bundled("blockpush")
+    assert (path / "model.safetensors").stat().st_size <= 10 * 2**20
+    policy = load_policy(path)
+    assert (policy.obs_dim, policy.action_dim) == (16, 2)
+    assert set(policy.recommended_falcon()) == {"ddpm", "ddim", "dpmsolver++"}
+    assert policy.config["data"]["episodes"] >= 200 and np.isfinite(policy.config["training"]["final_loss_ema"])

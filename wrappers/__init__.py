@@ -10,6 +10,7 @@ from .protocol import ChunkedDiffusionPolicy, FalconInputError, PolicySpec
 from .sampling import denoise, sample_chunk
 from .schedule import make_alphas_cumprod
 from .solvers import DDIMSolver, DDPMSolver, DPMSolverPP, Solver, make_solver
+from .warm_start import WarmStartConfig
 
 __all__ = [
     "ChunkedDiffusionPolicy",
@@ -22,6 +23,7 @@ __all__ = [
     "LatentBuffer",
     "PolicySpec",
     "Solver",
+    "WarmStartConfig",
     "chunk_distance",
     "denoise",
     "make_alphas_cumprod",

@@ -15,6 +15,7 @@ from .falcon import FalconConfig, chunk_distance, select_start, shift_latents, t
 from .protocol import FalconInputError, PolicySpec
 from .sampling import denoise, predict_noise_checked
 from .solvers import Solver, make_solver
+from .warm_start import WarmStartConfig, noised, shifted_chunk
 
 _FALCON_SEED_SALT = 0x5DEECE66D
 
@@ -41,6 +42,8 @@ class _EnvState:
     decisions: int = 0
     reference: torch.Tensor | None = None
     fresh: bool = True
+    warm: torch.Tensor | None = None  # warm-start baseline: the previous clean chunk or chain latent
+    warm_step: int = 0
 
 
 class FalconActionChunkWrapper:
@@ -76,6 +79,7 @@ class FalconActionChunkWrapper:
         seed: int | None = None,
         device: str | torch.device = "cpu",
         solver_options: dict | None = None,
+        warm_start: WarmStartConfig | None = None,
     ) -> None:
         self.policy = policy
         self.spec = PolicySpec.of(policy)
@@ -87,6 +91,11 @@ class FalconActionChunkWrapper:
         if falcon is not None and not isinstance(falcon, FalconConfig):
             raise FalconInputError(f"falcon must be a FalconConfig or None, got {type(falcon).__name__}")
         self.falcon = falcon
+        if warm_start is not None and (falcon is not None or not isinstance(warm_start, WarmStartConfig)):
+            raise FalconInputError("warm_start must be a WarmStartConfig, and is a baseline: use it without falcon")
+        if warm_start is not None and warm_start.steps > self.solver.num_steps:
+            raise FalconInputError(f"warm_start.steps {warm_start.steps} exceeds the solver's {self.solver.num_steps}")
+        self.warm_start = warm_start
         self.seed = seed
         self.device = torch.device(device)
         self.num_envs: int | None = None
@@ -221,13 +230,15 @@ class FalconActionChunkWrapper:
                 if not stats[j]["explored"]:
                     scored.append(j)
         picked, score_net = self._score_and_select(scored, envs, obs, stats) if scored else ({}, 0.0)
+        if self.warm_start is not None:
+            picked = self._warm_starts(envs, stats)
         for j, e in enumerate(envs):
             if j in picked:
                 x[j], start[j] = picked[j]
             else:
                 x[j] = self._noise(e)
         record = record_tail = None
-        if cfg is not None:
+        if cfg is not None or (self.warm_start is not None and self.warm_start.source == "chain"):
             record = torch.empty((n, m, spec.horizon, spec.latent_dim))
             record_tail = torch.empty((n, m, spec.latent_dim))
         falcon_s = time.perf_counter() - tf - score_net
@@ -252,6 +263,10 @@ class FalconActionChunkWrapper:
                 s = int(start[j])
                 grid = torch.arange(1, s + 1)
                 e.buffer.insert(record[j, :s], grid, solver.timestep_at(grid), record_tail[j, :s], e.t)
+        if self.warm_start is not None:
+            for j, e in enumerate(envs):
+                e.warm = clean[j].clone() if self.warm_start.source == "chunk" else record[j, self.warm_start.steps - 1]
+                e.warm_step = e.t
         falcon_s += time.perf_counter() - tf
         latency = (time.perf_counter() - t0) * 1e3
         start_t = solver.timestep_at(start).tolist()
@@ -291,6 +306,21 @@ class FalconActionChunkWrapper:
             "min_distance": None,
             "latency_ms": 0.0,
         }
+
+    def _warm_starts(self, envs: list[_EnvState], stats: list[dict]) -> dict[int, tuple[torch.Tensor, int]]:
+        """Warm-start baseline: every env with a previous decision starts at the fixed grid index."""
+        ws = self.warm_start
+        ab = float(self.solver.alphas_cumprod[self.solver.timestep_at(torch.tensor(ws.steps))])
+        out = {}
+        for j, e in enumerate(envs):
+            if e.warm is None:
+                continue
+            if ws.source == "chunk":
+                out[j] = (noised(shifted_chunk(e.warm, e.t - e.warm_step), ab, self._noise(e)), ws.steps)
+            else:
+                out[j] = (e.warm, ws.steps)
+            stats[j]["source_step"] = e.warm_step
+        return out
 
     def _score_and_select(
         self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor, stats: list[dict]

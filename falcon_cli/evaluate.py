@@ -41,11 +41,18 @@ class RunSpec:
     steps: int | None
     falcon: dict | None
     label: str = ""
-    extra: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)  # reset_to_state, env_kwargs, max_steps
+    warm: dict | None = None  # a WarmStartConfig as a dict: the warm-start baseline
 
     @property
     def key(self) -> str:
-        return json.dumps({"solver": self.solver, "steps": self.steps, "falcon": self.falcon}, sort_keys=True)
+        """Identity of the arm in the resumable episode log (the label is only for display)."""
+        d = {"solver": self.solver, "steps": self.steps, "falcon": self.falcon}
+        if self.warm:
+            d["warm"] = self.warm
+        if self.extra:
+            d["extra"] = self.extra
+        return json.dumps(d, sort_keys=True)
 
 
 _CACHE: dict = {}
@@ -53,9 +60,19 @@ _CACHE: dict = {}
 
 def _load(ckpt: str):
     if ckpt not in _CACHE:
-        from checkpoints import load_policy
+        import torch
 
-        _CACHE[ckpt] = load_policy(ckpt)
+        from checkpoints import load_policy
+        from wrappers import PolicySpec
+
+        policy = load_policy(ckpt)
+        spec = PolicySpec.of(policy)
+        with torch.inference_mode():  # the first call of a fresh process pays torch's lazy set-up: not timed
+            for batch in (1, 8):
+                obs = torch.zeros(batch, spec.obs_steps, spec.obs_dim)
+                lat = torch.zeros(batch, spec.horizon, spec.latent_dim)
+                policy.predict_noise(obs, lat, torch.zeros(batch, dtype=torch.long))
+        _CACHE[ckpt] = policy
     return _CACHE[ckpt]
 
 
@@ -65,7 +82,7 @@ def run_episode(job: tuple) -> dict:
     import torch
 
     import envs  # noqa: F401  (registers the envs)
-    from wrappers import FalconActionChunkWrapper, FalconConfig
+    from wrappers import FalconActionChunkWrapper, FalconConfig, WarmStartConfig
 
     from .registry import get_task
 
@@ -75,7 +92,8 @@ def run_episode(job: tuple) -> dict:
     task = get_task(env_name)
     policy = _load(ckpt)
     falcon = FalconConfig(**spec.falcon) if spec.falcon else None
-    agent = FalconActionChunkWrapper(policy, spec.solver, spec.steps, falcon=falcon, seed=seed)
+    warm = WarmStartConfig(**spec.warm) if spec.warm else None
+    agent = FalconActionChunkWrapper(policy, spec.solver, spec.steps, falcon=falcon, seed=seed, warm_start=warm)
     env_kwargs = {**task.env_kwargs, **spec.extra.get("env_kwargs", {})}
     if policy.config.get("abs_action"):
         env_kwargs["abs_action"] = True  # Diffusion Policy's *_abs checkpoints command absolute positions
@@ -86,7 +104,7 @@ def run_episode(job: tuple) -> dict:
     frames = [env.render()] if video_dir else None
     rewards, success, t0 = [0.0], False, time.perf_counter()
     path = [info["pos_agent"].tolist()] if "pos_agent" in info else []
-    for _ in range(task.max_steps):
+    for _ in range(spec.extra.get("max_steps", task.max_steps)):
         action = agent.act(task.obs_from_env(obs))
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(float(reward))

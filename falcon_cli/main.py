@@ -42,6 +42,9 @@ def _register() -> None:
     from .registry import TASKS
 
     app.add_typer(plot_app, name="plot")
+    from .bench import bench_app
+
+    app.add_typer(bench_app, name="bench")
     for env in TASKS:
         cmd = make_eval(env)
         eval_app.command(name=env, help=cmd.__doc__)(cmd)

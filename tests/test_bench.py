@@ -1,0 +1,56 @@
+"""`falcon bench --smoke` and `falcon bench ablate --smoke`: the five arms, their NFE relations, the reports."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from typer.testing import CliRunner
+
+from falcon_cli.main import app
+
+runner = CliRunner()
+
+
+def _ok(args: list[str]):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output + repr(result.exception)
+    return result
+
+
+def test_bench_smoke_runs_five_arms_and_writes_the_reports(tmp_path):
+    out = tmp_path / "bench"
+    _ok(["bench", "pusht", "--smoke", "--solvers", "ddim", "--out", str(out), "--workers", "1"])
+    report = json.loads((out / "bench.json").read_text())
+    res = report["results"]["pusht"]["ddim"]
+    assert set(res) >= {"plain", "Falcon", "Falcon shift", "equal-NFE", "warm start"}
+    rec = res[res["recommended"]]["summary"]
+    k = res["equal_nfe_steps"]
+    assert k == math.ceil(rec["nfe_mean"])
+    assert res["plain"]["summary"]["nfe_mean"] == 16.0 and res["equal-NFE"]["summary"]["nfe_mean"] == k
+    assert res["Falcon"]["spec"]["falcon"]["shift"] is False and res["Falcon shift"]["spec"]["falcon"]["shift"]
+    warm = json.loads((out / "bench_pusht.episodes.jsonl").read_text().splitlines()[-1])["episode"]
+    assert [d["nfe"] for d in warm["decisions"]] == [16] + [k] * (len(warm["decisions"]) - 1)
+    md = (out / "BENCHMARKS.md").read_text()
+    assert "falcon bench pusht --smoke" in md and "| warm start" in md and "Checks:" in md
+    assert (out / "bench_pusht.png").stat().st_size > 10_000
+    # a rerun resumes from the episode log instead of running the episodes again
+    lines = len((out / "bench_pusht.episodes.jsonl").read_text().splitlines())
+    _ok(["bench", "pusht", "--smoke", "--solvers", "ddim", "--out", str(out), "--workers", "1"])
+    assert len((out / "bench_pusht.episodes.jsonl").read_text().splitlines()) == lines
+
+
+def test_ablate_smoke_epsilon_and_selection(tmp_path):
+    out = tmp_path / "abl"
+    base = ["bench", "ablate", "pusht", "--smoke", "--solver", "ddim", "--out", str(out), "--workers", "1"]
+    _ok([*base, "--param", "epsilon", "--values", "0,10"])
+    rows = json.loads((out / "ablate_pusht_epsilon.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == ["plain", "epsilon=0", "epsilon=10"]
+    assert rows[1]["summary"]["speedup"] < 1.0  # no candidate ever: full chains plus the scoring call
+    assert rows[2]["summary"]["speedup"] > 1.0  # every scored latent is a candidate
+    _ok([*base, "--param", "selection"])
+    rows = json.loads((out / "ablate_pusht_selection.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == ["plain", "adaptive", "K/2", "K/5"]
+    assert rows[2]["spec"]["warm"] == {"steps": 8, "source": "chain"} and rows[3]["spec"]["warm"]["steps"] == 3
+    assert (out / "ablate_pusht_selection.png").stat().st_size > 10_000
+    assert rows[3]["summary"]["nfe_mean"] < rows[2]["summary"]["nfe_mean"] < 16  # K/5 restarts lower than K/2

@@ -36,7 +36,7 @@ PAPER = {
     "square": {"ddpm": {"speedup": 2.70}, "ddim": {"speedup": 2.15}, "dpmsolver++": {"speedup": 1.11}},
 }
 ARMS = ("plain", "Falcon", "Falcon shift", "equal-NFE", "warm start")
-ABLATE_PARAMS = ("epsilon", "delta", "k_min", "kappa", "buffer_size", "selection")
+ABLATE_PARAMS = ("epsilon", "delta", "k_min", "kappa", "buffer_size", "score_stride", "selection")
 
 
 class _DefaultRun(TyperGroup):
@@ -113,6 +113,7 @@ def _row(name: str, s: dict, base: dict) -> list[str]:
         f"{s['nfe_denoise_mean']:.1f} / {s['nfe_score_mean']:.2f} / {s['nfe_mean']:.1f}",
         f"{s['speedup']:.2f}x",
         f"{s['latency_ms_p50']:.1f} / {s['latency_ms_p95']:.1f}",
+        f"{s['score_net_ms_mean']:.1f} / {s['falcon_ms_mean']:.2f}",
         f"{base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x",
         f"{s['buffer_kb_max']:.0f}",
         f"{s['peak_rss_mb']:.0f}",
@@ -126,6 +127,7 @@ HEADER = [
     "NFE denoise / score / total",
     "NFE speedup",
     "latency p50 / p95 ms",
+    "scoring call / Falcon own ms",
     "wall speedup",
     "buffer KB",
     "peak RSS MB",
@@ -332,7 +334,7 @@ def run(
 @bench_app.command("ablate")
 def ablate(
     env: str = typer.Argument(..., help="Env with a bundled checkpoint."),
-    param: str = typer.Option(..., help="epsilon | delta | k_min | kappa | buffer_size | selection"),
+    param: str = typer.Option(..., help="epsilon | delta | k_min | kappa | buffer_size | score_stride | selection"),
     values: str = typer.Option(
         "", help="Comma-separated values (selection: adaptive,K/2,K/5; default: a sweep around the checkpoint's)."
     ),
@@ -365,6 +367,7 @@ def ablate(
         "k_min": "0,10,30,50,70",
         "kappa": "0,0.5,1,5,20",
         "buffer_size": "5,10,20,50,100",
+        "score_stride": "1,2,4,8",
         "selection": "adaptive,K/2,K/5",
     }
     vals = [v.strip() for v in (values or defaults[param]).split(",") if v.strip()]
@@ -381,7 +384,7 @@ def ablate(
                 frac = int(v.split("/")[1])
                 specs.append(RunSpec(key, n, None, v, extra, {"steps": max(1, n // frac), "source": "chain"}))
         else:
-            cast = int if param in ("k_min", "buffer_size") else float
+            cast = int if param in ("k_min", "buffer_size", "score_stride") else float
             specs.append(RunSpec(key, n, {**rec, param: cast(v)}, f"{param}={v}", extra))
     rows = []
     modes = get_task(env).modes

@@ -135,6 +135,9 @@ def make_eval(env: str):
         buffer_size: int | None = typer.Option(None, help="Latents kept per env."),
         kappa: float | None = typer.Option(None, help="Selection temperature."),
         shift: bool | None = typer.Option(None, "--shift/--no-shift", help="Time-aligned reuse (our extension)."),
+        score_stride: int | None = typer.Option(
+            None, help="Score every s-th buffered noise level (cheaper scoring call; 1 = all, the paper's)."
+        ),
         episodes: int = typer.Option(50, help="Episodes, on consecutive seeds from --seed."),
         seed: int = typer.Option(TEST_SEED_START, help="First test seed."),
         compare: bool = typer.Option(False, help="Run plain and Falcon on the same seeds, side by side."),
@@ -162,6 +165,7 @@ def make_eval(env: str):
                 "buffer_size": buffer_size,
                 "kappa": kappa,
                 "shift": shift,
+                "score_stride": score_stride,
             },
         )
         arms = []

@@ -175,6 +175,7 @@ def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()
         "latency_ms_p95": float(np.percentile(lat, 95)),
         "latency_ms_mean": float(lat.mean()),
         "falcon_ms_mean": float(np.mean([d["falcon_ms"] or 0.0 for d in decisions])),
+        "score_net_ms_mean": float(np.mean([d["score_net_ms"] or 0.0 for d in decisions])),
         "reuse_rate": len(reused) / len(decisions),
         "explore_rate": float(np.mean([bool(d["explored"]) for d in decisions])),
         "decisions": len(decisions),

@@ -303,3 +303,19 @@ def test_seeded_runs_reproduce():
         agent = FalconActionChunkWrapper(policy, "ddpm", 100, falcon=FALCON, seed=42)
         runs.append(np.stack([agent.act(o) for o in smooth_stream(48)]))
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_score_stride_scores_every_sth_noise_level():
+    policy = GaussianChunkPolicy()
+    batches = {}
+    for stride in (1, 4):
+        cfg = FalconConfig(epsilon=0.05, delta=0.0, k_min=10, buffer_size=50, score_stride=stride)
+        agent = FalconActionChunkWrapper(policy, "ddpm", 100, falcon=cfg, seed=0)
+        for o in smooth_stream(40):
+            agent.act(o)
+        batches[stride] = [d["score_batch"] for d in agent.decision_stats[1:]]
+        assert all(d["nfe"] == d["nfe_denoise"] + d["nfe_score"] for d in agent.decision_stats)
+    for full, strided in zip(batches[1], batches[4], strict=True):
+        assert strided == -(-full // 4)  # ceil(full / 4) of the eligible latents
+    with pytest.raises(ValueError, match="score_stride"):
+        FalconConfig(score_stride=0)

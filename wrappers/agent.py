@@ -335,6 +335,8 @@ class FalconActionChunkWrapper:
             e = envs[j]
             b = e.buffer
             keep = torch.nonzero(b.timestep >= cfg.k_min).flatten()
+            if cfg.score_stride > 1 and len(keep) > 1:  # every s-th noise level, lowest first
+                keep = keep[torch.argsort(b.timestep[keep], stable=True)][:: cfg.score_stride]
             if len(keep) == 0:
                 stats[j]["empty_candidates"] = True
                 continue

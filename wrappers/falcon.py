@@ -18,6 +18,8 @@ class FalconConfig:
     - ``kappa``: temperature of ``P(x) ~ exp(-k(x) / kappa)`` over candidates (0 = greedy lowest k).
     - ``dist``: ``"rms"`` (root mean square over the overlap, default) or ``"l2"`` (the paper's norm).
     - ``shift``: this project's time-aligned reuse (off by default, the paper's scheme).
+    - ``score_stride``: score every s-th eligible latent by noise level (1 = all, the paper's scheme); the
+      scoring call's batch shrinks s-fold, which is what costs on a CPU.
 
     Example::
 
@@ -32,12 +34,15 @@ class FalconConfig:
     kappa: float = 1.0
     dist: str = "rms"
     shift: bool = False
+    score_stride: int = 1
 
     def __post_init__(self) -> None:
         if self.epsilon < 0 or not 0 <= self.delta <= 1 or self.kappa < 0 or self.buffer_size < 1:
             raise ValueError(
                 f"invalid FalconConfig {self}: need epsilon >= 0, 0 <= delta <= 1, kappa >= 0, buffer_size >= 1"
             )
+        if self.score_stride < 1:
+            raise ValueError(f"score_stride must be >= 1, got {self.score_stride}")
         if self.dist not in ("rms", "l2"):
             raise ValueError(f"dist must be 'rms' or 'l2', got {self.dist!r}")
 

@@ -112,6 +112,12 @@ def test_truncated_and_wrong_task_files_give_clear_errors(tmp_path):
     other = _resave(payload, tmp_path / "blockpush.ckpt")
     result = runner.invoke(app, ["eval", "pusht", "--ckpt", str(other), "--episodes", "1"])
     assert result.exit_code == 2 and "made for env 'blockpush'" in " ".join(result.output.split())
+    # on the env its task names, the dims are checked: this net takes PushT's 20-dim keypoint observations
+    result = runner.invoke(app, ["eval", "blockpush", "--ckpt", str(other), "--episodes", "1"])
+    text = " ".join(result.output.split())
+    assert result.exit_code == 2 and "takes 20-dim observations" in text and "blockpush has 16-dim" in text
+    payload["cfg"]["task_name"] = "blockpush_lowdim_seed_abs"
+    assert load_policy(_resave(payload, tmp_path / "abs.ckpt")).config["abs_action"] is True
     payload["cfg"]["obs_as_global_cond"] = False
     payload["cfg"]["policy"]["obs_as_global_cond"] = False
     inpaint = _resave(payload, tmp_path / "inpaint.ckpt")

@@ -14,12 +14,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs  # noqa: F401
+from envs.robomimic import TASKS, RoboMimicEnv
+from envs.robomimic_expert import EXPERTS, LiftExpert, _expm, _rotvec, down_rotation, expert_episode, nearest_yaw
 
-if importlib.util.find_spec("robosuite") is None:  # find_spec does not import it
+if importlib.util.find_spec("robosuite") is None:  # find_spec does not import it (nor do the envs modules)
     pytest.skip("robosuite is not installed (extra 'robomimic')", allow_module_level=True)
-
-from envs.robomimic import TASKS, RoboMimicEnv  # noqa: E402
-from envs.robomimic_expert import EXPERTS, LiftExpert, expert_episode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 IDS = {"lift": "Lift", "can": "Can", "square": "Square", "transport": "Transport", "tool_hang": "ToolHang"}
@@ -151,3 +150,13 @@ def test_expert_registry_and_unknown_task():
     assert sorted(EXPERTS) == ["can", "lift", "square"]
     with pytest.raises(ValueError, match="no scripted expert"):
         expert_episode("transport", 0)
+
+
+def test_rotation_helpers():
+    for v in ([0.3, -0.2, 0.1], [0.0, 0.0, 3.0], [1e-8, 0.0, 0.0]):
+        assert np.allclose(_rotvec(_expm(np.array(v))), v, atol=1e-7)
+    rot = down_rotation(0.7)
+    assert np.allclose(rot.T @ rot, np.eye(3)) and np.isclose(np.linalg.det(rot), 1.0)
+    assert np.allclose(rot[:, 2], [0, 0, -1]) and np.allclose(rot[:2, 0], [np.cos(0.7), np.sin(0.7)])
+    assert np.isclose(nearest_yaw(1.5, 0.1, np.pi / 2), 0.1 + np.pi / 2)
+    assert np.isclose(nearest_yaw(-3.0, 0.0, np.pi), -np.pi)

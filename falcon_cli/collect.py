@@ -32,9 +32,9 @@ def run_expert(episode_fn: Callable[[int], dict], seeds: list[int], workers: int
 
 
 def collect(
-    env: str = typer.Argument(..., help="Env to collect demos for (pusht)."),
+    env: str = typer.Argument(..., help="Env to collect demos for (pusht, blockpush, lift, can, square)."),
     episodes: int = typer.Option(200, help="Number of demos to keep."),
-    out: Path = typer.Option(Path("data/pusht.zarr"), help="Zarr replay buffer to create or append to."),
+    out: Path | None = typer.Option(None, help="Zarr replay buffer to create or append to (default: data/ENV.zarr)."),
     seed: int | None = typer.Option(
         None, help="First reset seed (default: 0, or after the last seed already in --out)."
     ),
@@ -43,11 +43,14 @@ def collect(
 ) -> None:
     """Collect scripted-expert demos in Diffusion Policy's zarr layout (appendable, seeded, below the test seeds)."""
     task = get_task(env)
+    out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []
     if out.exists():
         from .dataset import read_episodes
 
         _, _, attrs = read_episodes(out, task.data_keys[:1])
+        if attrs.get("env", env) != env:
+            raise typer.BadParameter(f"{out} holds {attrs['env']} demos; give another --out for {env}")
         attrs_seeds = list(attrs.get("seeds", []))
     start = seed if seed is not None else (max(attrs_seeds) + 1 if attrs_seeds else 0)
     kept: list[dict] = []
@@ -80,7 +83,7 @@ def collect(
 
 
 def expert(
-    env: str = typer.Argument(..., help="Env whose expert to measure (pusht)."),
+    env: str = typer.Argument(..., help="Env whose expert to measure (pusht, blockpush, lift, can, square)."),
     episodes: int = typer.Option(100, help="Episodes (test seeds from --seed)."),
     seed: int = typer.Option(TEST_SEED_START, help="First test seed."),
     workers: int = typer.Option(2, help="Parallel processes."),

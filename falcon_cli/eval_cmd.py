@@ -148,6 +148,12 @@ def make_eval(env: str):
     ) -> None:
         from checkpoints import bundled
 
+        if ckpt is None and not (bundled(env) / "config.json").exists():
+            console.print(
+                f"[bold red]error:[/] no checkpoint is bundled for {env} yet; pass --ckpt (ours, or a Diffusion "
+                f"Policy {env}_lowdim .ckpt), or make one with `falcon collect {env}` and `falcon train {env}`"
+            )
+            raise typer.Exit(code=2)
         ckpt = ckpt or bundled(env)
         task = get_task(env)
         key = SOLVER_NAMES.get(solver.lower())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -85,7 +86,37 @@ def _blockpush() -> Task:
     )
 
 
-TASKS: dict[str, Callable[[], Task]] = {"pusht": _pusht, "blockpush": _blockpush}  # envs with `falcon eval`
+ROBOMIMIC_DIMS = {"lift": 19, "can": 23, "square": 23}
+
+
+def _robomimic(name: str) -> Callable[[], Task]:
+    def make() -> Task:
+        from envs.robomimic_expert import expert_episode
+
+        return Task(
+            name=name,
+            env_id=f"falcon/{name.capitalize()}-v0",
+            # the score is the max reward, which cannot change after success: ending there saves time
+            env_kwargs={"terminate_on_success": True},
+            expert_name=f"{name.capitalize()}Expert (phase-based, privileged state)",
+            expert_episode=partial(expert_episode, name),
+            data_keys=("obs", "action"),
+            obs_type="state",
+            obs_dim=ROBOMIMIC_DIMS[name],
+            action_dim=7,
+            obs_from_data=lambda d: d["obs"],
+            obs_from_env=lambda obs: obs,
+            max_steps=400,
+        )
+
+    return make
+
+
+TASKS: dict[str, Callable[[], Task]] = {  # envs with `falcon eval`
+    "pusht": _pusht,
+    "blockpush": _blockpush,
+    **{name: _robomimic(name) for name in ROBOMIMIC_DIMS},
+}
 DEMO_TASKS: dict[str, Callable[[], Task]] = {**TASKS}  # envs with an expert
 
 

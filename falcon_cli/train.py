@@ -50,9 +50,9 @@ class EMA:
 
 
 def train(
-    env: str = typer.Argument(..., help="Env the demos come from (pusht)."),
-    data: Path = typer.Option(Path("data/pusht.zarr"), help="Zarr replay buffer from `falcon collect`."),
-    out: Path = typer.Option(Path("results/pusht_ckpt"), help="Checkpoint directory to write."),
+    env: str = typer.Argument(..., help="Env the demos come from (pusht, blockpush, lift, can, square)."),
+    data: Path | None = typer.Option(None, help="Zarr replay buffer from `falcon collect` (default: data/ENV.zarr)."),
+    out: Path | None = typer.Option(None, help="Checkpoint directory to write (default: results/ENV_ckpt)."),
     steps: int = typer.Option(20000, help="Gradient steps (training stops earlier at --minutes)."),
     minutes: float = typer.Option(90.0, help="Wall-clock budget in minutes."),
     batch_size: int = typer.Option(256),
@@ -70,6 +70,8 @@ def train(
 ) -> None:
     """Train a chunked diffusion policy (DDPM 100 steps, squaredcos_cap_v2, epsilon, clip, EMA)."""
     task = get_task(env)
+    data = data or Path(f"data/{env}.zarr")
+    out = out or Path(f"results/{env}_ckpt")
     if threads:
         torch.set_num_threads(threads)
     torch.manual_seed(seed)

@@ -5,10 +5,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV=${1:-pusht}
+WORKERS=${WORKERS:-2}
 mkdir -p results
-.venv/bin/falcon expert "$ENV" --episodes 100 | tee "results/${ENV}_expert.txt"
+.venv/bin/falcon expert "$ENV" --episodes 100 --workers "$WORKERS" | tee "results/${ENV}_expert.txt"
 for solver in ddpm ddim dpmsolver; do
-  .venv/bin/falcon eval "$ENV" --solver "$solver" --compare --episodes 50 --json "results/${ENV}_$solver.json" \
+  .venv/bin/falcon eval "$ENV" --solver "$solver" --compare --episodes 50 --workers "$WORKERS" \
+    --json "results/${ENV}_$solver.json" \
     | tee "results/${ENV}_$solver.txt"
 done
 case "$ENV" in

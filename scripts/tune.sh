@@ -9,12 +9,13 @@ ENV=${1:-pusht}
 CKPT=${CKPT:-checkpoints/$ENV}
 N=${N:-30}
 SEED=${SEED:-200000}
+WORKERS=${WORKERS:-2}
 OUT=results/tune/$ENV
 mkdir -p "$OUT"
 run() {  # name, then falcon eval options
   local name=$1; shift
   [ -f "$OUT/$name.json" ] && return 0
-  .venv/bin/falcon eval "$ENV" --ckpt "$CKPT" --episodes "$N" --seed "$SEED" --json "$OUT/$name.json" "$@"
+  .venv/bin/falcon eval "$ENV" --ckpt "$CKPT" --episodes "$N" --seed "$SEED" --json "$OUT/$name.json" --workers "$WORKERS" "$@"
 }
 F="--epsilon 0.05 --delta 0.1 --kappa 1"
 run ddpm_plain --solver ddpm --no-falcon

@@ -145,6 +145,9 @@ def make_eval(env: str):
         resume: bool = typer.Option(False, help="Skip episodes already in the JSON-lines log and finish the run."),
         video: Path | None = typer.Option(None, help="Write a GIF per episode to this folder."),
         workers: int = typer.Option(2, help="Episodes run in parallel (processes)."),
+        threads: int | None = typer.Option(
+            None, help="torch threads per worker (default: cores / workers; 1 when other jobs share the CPU)."
+        ),
     ) -> None:
         from checkpoints import bundled
 
@@ -189,7 +192,7 @@ def make_eval(env: str):
         with progress:
             for spec in arms:
                 eps = run_arm(
-                    env, str(ckpt), spec, seeds, workers, log, resume, str(video) if video else None, progress
+                    env, str(ckpt), spec, seeds, workers, log, resume, str(video) if video else None, progress, threads
                 )
                 summary = summarize(eps, n, task.modes)
                 rows.append((spec, summary))

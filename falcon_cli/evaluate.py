@@ -197,6 +197,7 @@ def run_arm(
     resume: bool,
     video_dir: str | None,
     progress=None,
+    threads: int | None = None,
 ) -> list[dict]:
     """Run ``spec`` on ``seeds``; finished episodes go to the JSON-lines ``log`` as they end (resumable)."""
     done: dict[int, dict] = {}
@@ -209,7 +210,7 @@ def run_arm(
             if rec.get("run") == spec.key and rec["episode"]["seed"] in seeds:
                 done[rec["episode"]["seed"]] = rec["episode"]
     todo = [s for s in seeds if s not in done]
-    threads = max(1, (os.cpu_count() or 1) // max(1, workers))
+    threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
     jobs = [(env_name, ckpt, spec.__dict__, s, threads, video_dir) for s in todo]
     task_id = progress.add_task(spec.label, total=len(seeds), completed=len(done)) if progress else None
     fh = log.open("a") if log is not None else None

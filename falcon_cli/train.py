@@ -67,6 +67,9 @@ def train(
     seed: int = typer.Option(0),
     threads: int = typer.Option(0, help="torch threads (0: all cores)."),
     episodes: int = typer.Option(0, help="Use only the first N demos (0: all)."),
+    init: Path | None = typer.Option(
+        None, help="Continue from this checkpoint of ours (its weights, architecture and normalizer; fresh optimizer)."
+    ),
 ) -> None:
     """Train a chunked diffusion policy (DDPM 100 steps, squaredcos_cap_v2, epsilon, clip, EMA)."""
     task = get_task(env)
@@ -83,6 +86,18 @@ def train(
     obs = torch.from_numpy(task.obs_from_data(arrays).astype(np.float32))
     act = torch.from_numpy(arrays["action"].astype(np.float32))
     obs_norm, act_norm = LinearNormalizer.fit(obs), LinearNormalizer.fit(act)
+    start_policy = None
+    if init is not None:
+        from checkpoints import load_policy
+
+        start_policy = load_policy(init)
+        if start_policy.config.get("env") != env:
+            raise typer.BadParameter(f"--init {init} was trained on {start_policy.config.get('env')!r}, not {env!r}")
+        obs_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["obs"])
+        act_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["action"])
+        m = start_policy.config["model"]
+        down_dims = ",".join(str(d) for d in m["down_dims"])
+        kernel_size, embed_dim = m["kernel_size"], m["diffusion_step_embed_dim"]
     nobs, nact = obs_norm.normalize(obs), act_norm.normalize(act)
     windows = torch.from_numpy(window_indices(ends, horizon, obs_steps - 1, action_steps - 1))
     config = {
@@ -118,7 +133,11 @@ def train(
             "seeds": [min(attrs.get("seeds", [0]) or [0]), max(attrs.get("seeds", [0]) or [0])],
         },
     }
+    if start_policy is not None:
+        config["init"] = {"from": str(init), "steps": start_policy.config.get("training", {}).get("steps")}
     net = build_net(config)
+    if start_policy is not None:
+        net.load_state_dict(start_policy.net.state_dict())
     n_params = sum(p.numel() for p in net.parameters())
     ema = EMA(net)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, betas=(0.95, 0.999), weight_decay=1e-6)

@@ -42,7 +42,7 @@ def collect(
     keep_failed: bool = typer.Option(False, help="Also keep episodes the expert failed."),
 ) -> None:
     """Collect scripted-expert demos in Diffusion Policy's zarr layout (appendable, seeded, below the test seeds)."""
-    task = get_task(env)
+    task = get_task(env, need_expert=True)
     out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []
     if out.exists():
@@ -89,7 +89,7 @@ def expert(
     workers: int = typer.Option(2, help="Parallel processes."),
 ) -> None:
     """Measure the scripted expert on test seeds: success rate, mean final reward, steps."""
-    task = get_task(env)
+    task = get_task(env, need_expert=True)
     results = run_expert(task.expert_episode, list(range(seed, seed + episodes)), workers, f"{env} expert")
     succ = np.array([r["success"] for r in results])
     console.print(

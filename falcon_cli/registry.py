@@ -29,6 +29,7 @@ class Task:
     outcome: Callable[[list[float], dict], dict] | None = None  # extra per-episode fields (p1, mode, ...)
     modes: tuple[str, ...] = ()  # mode labels for the multimodality report
     success_name: str = "success"
+    has_expert: bool = True
 
 
 def unique_reward_sum(rewards: list[float]) -> float:
@@ -86,27 +87,33 @@ def _blockpush() -> Task:
     )
 
 
-ROBOMIMIC_DIMS = {"lift": 19, "can": 23, "square": 23}
+# obs dims, action dims and runner lengths (ENV_FACTS section 3); transport and tool_hang have no expert (yet)
+ROBOMIMIC = {"lift": (19, 7, 400), "can": (23, 7, 400), "square": (23, 7, 400), "transport": (59, 14, 700)}
+ROBOMIMIC["tool_hang"] = (53, 7, 700)
+ROBOMIMIC_EXPERTS = ("lift", "can", "square")
+ENV_IDS = {"tool_hang": "falcon/ToolHang-v0"}
 
 
 def _robomimic(name: str) -> Callable[[], Task]:
     def make() -> Task:
         from envs.robomimic_expert import expert_episode
 
+        obs_dim, action_dim, max_steps = ROBOMIMIC[name]
         return Task(
             name=name,
-            env_id=f"falcon/{name.capitalize()}-v0",
+            env_id=ENV_IDS.get(name, f"falcon/{name.capitalize()}-v0"),
             # the score is the max reward, which cannot change after success: ending there saves time
             env_kwargs={"terminate_on_success": True},
             expert_name=f"{name.capitalize()}Expert (phase-based, privileged state)",
             expert_episode=partial(expert_episode, name),
             data_keys=("obs", "action"),
             obs_type="state",
-            obs_dim=ROBOMIMIC_DIMS[name],
-            action_dim=7,
+            obs_dim=obs_dim,
+            action_dim=action_dim,
             obs_from_data=lambda d: d["obs"],
             obs_from_env=lambda obs: obs,
-            max_steps=400,
+            max_steps=max_steps,
+            has_expert=name in ROBOMIMIC_EXPERTS,
         )
 
     return make
@@ -115,14 +122,19 @@ def _robomimic(name: str) -> Callable[[], Task]:
 TASKS: dict[str, Callable[[], Task]] = {  # envs with `falcon eval`
     "pusht": _pusht,
     "blockpush": _blockpush,
-    **{name: _robomimic(name) for name in ROBOMIMIC_DIMS},
+    **{name: _robomimic(name) for name in ROBOMIMIC},
 }
 DEMO_TASKS: dict[str, Callable[[], Task]] = {**TASKS}  # envs with an expert
 
 
-def get_task(name: str) -> Task:
-    if name not in DEMO_TASKS:
-        import typer
+def get_task(name: str, need_expert: bool = False) -> Task:
+    """The env's Task; with ``need_expert``, refuse envs that have no scripted expert."""
+    import typer
 
+    if name not in DEMO_TASKS:
         raise typer.BadParameter(f"unknown env {name!r}; available: {', '.join(DEMO_TASKS)}")
-    return DEMO_TASKS[name]()
+    task = DEMO_TASKS[name]()
+    if need_expert and not task.has_expert:
+        experts = [n for n in DEMO_TASKS if DEMO_TASKS[n]().has_expert]
+        raise typer.BadParameter(f"{name} has no scripted expert; envs with one: {', '.join(experts)}")
+    return task

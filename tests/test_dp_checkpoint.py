@@ -116,6 +116,10 @@ def test_truncated_and_wrong_task_files_give_clear_errors(tmp_path):
     result = runner.invoke(app, ["eval", "blockpush", "--ckpt", str(other), "--episodes", "1"])
     text = " ".join(result.output.split())
     assert result.exit_code == 2 and "takes 20-dim observations" in text and "blockpush has 16-dim" in text
+    payload["cfg"]["task_name"] = "square_lowdim"  # RoboMimic tasks map onto our robosuite envs, dims checked
+    result = runner.invoke(app, ["eval", "square", "--ckpt", str(_resave(payload, tmp_path / "sq.ckpt"))])
+    text = " ".join(result.output.split())
+    assert result.exit_code == 2 and "square has 23-dim observations and 7-dim actions" in text
     payload["cfg"]["task_name"] = "blockpush_lowdim_seed_abs"
     assert load_policy(_resave(payload, tmp_path / "abs.ckpt")).config["abs_action"] is True
     payload["cfg"]["obs_as_global_cond"] = False

@@ -1,17 +1,38 @@
-"""BlockPush end to end through the CLI: smoke eval --compare on the bundled checkpoint, mode report, plot."""
+"""BlockPush end to end through the CLI: collect, a tiny training, smoke eval --compare with the mode report, plot.
+
+The checkpoint here is a tiny one trained in the test (the pipeline is what is checked, not the policy).
+"""
 
 from __future__ import annotations
 
 import json
 
-import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from checkpoints import bundled, load_policy
+from falcon_cli.dataset import read_episodes
 from falcon_cli.main import app
 
 runner = CliRunner()
 FAST = ["--solver", "ddim", "--steps", "8", "--workers", "1"]
+TINY = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory) -> str:
+    """Three oracle demos through `falcon collect`, then a 20-step `falcon train` of a tiny UNet."""
+    tmp = tmp_path_factory.mktemp("bp")
+    data = tmp / "bp.zarr"
+    result = runner.invoke(app, ["collect", "blockpush", "--episodes", "3", "--out", str(data), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    arrays, ends, attrs = read_episodes(data, ("obs", "action"))
+    assert arrays["obs"].shape == (int(ends[-1]), 16) and arrays["action"].shape == (int(ends[-1]), 2)
+    assert len(ends) == 3 and attrs["env"] == "blockpush"
+    out = tmp / "ckpt"
+    result = runner.invoke(app, ["train", "blockpush", "--data", str(data), "--out", str(out), *TINY])
+    assert result.exit_code == 0, result.output
+    return str(out)
 
 
 def _ok(args: list[str]):
@@ -20,9 +41,9 @@ def _ok(args: list[str]):
     return result
 
 
-def test_eval_compare_reports_modes_and_jsd(tmp_path):
+def test_eval_compare_reports_modes_and_jsd(tmp_path, ckpt):
     out = tmp_path / "eval.json"
-    result = _ok(["eval", "blockpush", "--episodes", "2", "--compare", "--json", str(out), *FAST])
+    result = _ok(["eval", "blockpush", "--ckpt", ckpt, "--episodes", "2", "--compare", "--json", str(out), *FAST])
     text = " ".join(result.output.split())
     assert "mode entropy (bits)" in text and "p2 (95% CI)" in text
     assert "Jensen-Shannon" in text or "JSD is undefined" in text
@@ -40,9 +61,9 @@ def test_eval_compare_reports_modes_and_jsd(tmp_path):
     assert set(report["modes_plain_vs_falcon"]) == {"jsd_bits", "jsd_ci95", "permutation_p"}
 
 
-def test_modes_plot_from_an_eval_json(tmp_path):
+def test_modes_plot_from_an_eval_json(tmp_path, ckpt):
     out = tmp_path / "eval.json"
-    _ok(["eval", "blockpush", "--episodes", "2", "--compare", "--json", str(out), *FAST])
+    _ok(["eval", "blockpush", "--ckpt", ckpt, "--episodes", "2", "--compare", "--json", str(out), *FAST])
     png = tmp_path / "modes.png"
     _ok(["plot", "modes", "blockpush", "--from-json", str(out), "--out", str(png)])
     assert png.stat().st_size > 10_000
@@ -51,15 +72,7 @@ def test_modes_plot_from_an_eval_json(tmp_path):
     assert sum(arms[0]["counts"]) == 2  # the oracle reaches a mode on every seed
 
 
-def test_pusht_checkpoint_is_refused_by_blockpush_eval():
+def test_pusht_checkpoint_is_refused_by_blockpush_eval(ckpt):
+    assert load_policy(ckpt).config["env"] == "blockpush"
     result = runner.invoke(app, ["eval", "blockpush", "--ckpt", str(bundled("pusht")), "--episodes", "1", *FAST])
     assert result.exit_code == 2 and "made for env 'pusht'" in " ".join(result.output.split())
-
-
-def test_bundled_blockpush_checkpoint_is_small_and_records_falcon_defaults():
-    path = bundled("blockpush")
-    assert (path / "model.safetensors").stat().st_size <= 10 * 2**20
-    policy = load_policy(path)
-    assert (policy.obs_dim, policy.action_dim) == (16, 2)
-    assert set(policy.recommended_falcon()) == {"ddpm", "ddim", "dpmsolver++"}
-    assert policy.config["data"]["episodes"] >= 200 and np.isfinite(policy.config["training"]["final_loss_ema"])

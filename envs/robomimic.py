@@ -127,7 +127,10 @@ class RoboMimicEnv(gym.Env):
 
     metadata = {"render_modes": [], "render_fps": CONTROL_HZ}
 
-    def __init__(self, task: str = "lift", terminate_on_success: bool = False) -> None:
+    def __init__(self, task: str = "lift", terminate_on_success: bool = False, render_mode: str | None = None) -> None:
+        if render_mode is not None:
+            raise ValueError(f"RoboMimic envs are headless (state only, no renderer); got render_mode={render_mode!r}")
+        self.render_mode = None
         if task not in TASKS:
             raise ValueError(f"unknown RoboMimic task {task!r}; choose from {sorted(TASKS)}")
         self.task, self.task_spec = task, TASKS[task]

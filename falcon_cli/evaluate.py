@@ -26,6 +26,7 @@ DECISION_KEYS = (
     "explored",
     "empty_candidates",
     "candidates",
+    "min_distance",
     "latency_ms",
     "falcon_ms",
     "score_net_ms",

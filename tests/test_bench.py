@@ -32,7 +32,7 @@ def test_bench_smoke_runs_five_arms_and_writes_the_reports(tmp_path):
     warm = json.loads((out / "bench_pusht.episodes.jsonl").read_text().splitlines()[-1])["episode"]
     assert [d["nfe"] for d in warm["decisions"]] == [16] + [k] * (len(warm["decisions"]) - 1)
     md = (out / "BENCHMARKS.md").read_text()
-    assert "falcon bench pusht --smoke" in md and "| warm start" in md and "Checks:" in md
+    assert "`falcon bench pusht --episodes 2" in md and "--smoke`" in md and "| warm start" in md and "Checks:" in md
     assert (out / "bench_pusht.png").stat().st_size > 10_000
     # a rerun resumes from the episode log instead of running the episodes again
     lines = len((out / "bench_pusht.episodes.jsonl").read_text().splitlines())

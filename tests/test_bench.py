@@ -5,17 +5,7 @@ from __future__ import annotations
 import json
 import math
 
-from typer.testing import CliRunner
-
-from falcon_cli.main import app
-
-runner = CliRunner()
-
-
-def _ok(args: list[str]):
-    result = runner.invoke(app, args)
-    assert result.exit_code == 0, result.output + repr(result.exception)
-    return result
+from cli_helpers import run_ok as _ok
 
 
 def test_bench_smoke_runs_five_arms_and_writes_the_reports(tmp_path):

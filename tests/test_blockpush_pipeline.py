@@ -8,13 +8,13 @@ from __future__ import annotations
 import json
 
 import pytest
-from typer.testing import CliRunner
+from cli_helpers import run_ok as _ok
+from cli_helpers import runner
 
 from checkpoints import bundled, load_policy
 from falcon_cli.dataset import read_episodes
 from falcon_cli.main import app
 
-runner = CliRunner()
 FAST = ["--solver", "ddim", "--steps", "8", "--workers", "1"]
 TINY = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
 
@@ -33,12 +33,6 @@ def ckpt(tmp_path_factory) -> str:
     result = runner.invoke(app, ["train", "blockpush", "--data", str(data), "--out", str(out), *TINY])
     assert result.exit_code == 0, result.output
     return str(out)
-
-
-def _ok(args: list[str]):
-    result = runner.invoke(app, args)
-    assert result.exit_code == 0, result.output + repr(result.exception)
-    return result
 
 
 def test_eval_compare_reports_modes_and_jsd(tmp_path, ckpt):

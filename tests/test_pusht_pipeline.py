@@ -7,21 +7,15 @@ import shutil
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from cli_helpers import run_ok as _ok
+from cli_helpers import runner
 
 from checkpoints import CheckpointError, bundled, load_policy
 from envs.pusht_expert import expert_episode
 from falcon_cli.dataset import append_episodes
 from falcon_cli.main import app
 
-runner = CliRunner()
 FAST = ["--solver", "ddim", "--steps", "8", "--workers", "1"]
-
-
-def _ok(args: list[str]):
-    result = runner.invoke(app, args)
-    assert result.exit_code == 0, result.output + repr(result.exception)
-    return result
 
 
 def test_tiny_training_run_gives_a_loadable_checkpoint(tmp_path):

@@ -7,22 +7,13 @@ import json
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from cli_helpers import run_ok as _ok
 
 from checkpoints import bundled, load_policy
 from falcon_cli.dataset import read_episodes
-from falcon_cli.main import app
 
 if importlib.util.find_spec("robosuite") is None:
     pytest.skip("robosuite is not installed (extra 'robomimic')", allow_module_level=True)
-
-runner = CliRunner()
-
-
-def _ok(args: list[str]):
-    result = runner.invoke(app, args)
-    assert result.exit_code == 0, result.output + repr(result.exception)
-    return result
 
 
 def test_collect_lift_writes_the_replay_buffer_layout(tmp_path):

@@ -130,6 +130,24 @@ class _PhaseExpert:
         turn = _clip_norm(_rotvec(target_rot @ self.ref_rot.T), self.TURN)
         self.ref_rot = _expm(turn) @ self.ref_rot
 
+    def pick(self, obj: np.ndarray, rot: np.ndarray, above: float, depth: float) -> np.ndarray:
+        """Approach ``above`` the object, descend slowly to ``depth`` relative to it, close for 8 steps, then "lift"."""
+        if self.phase == "approach":
+            target = obj + [0.0, 0.0, above]
+            dp, dr = self.errors(target, rot)
+            if dp < 0.015 and dr < 0.08:
+                self._to("descend")
+            return self.command(target, rot, OPEN)
+        if self.phase == "descend":
+            target = obj + [0.0, 0.0, depth]
+            if self.errors(target, rot)[0] < 0.008 or self.phase_steps > 30:
+                self.memo["grasp"] = target
+                self._to("grasp")
+            return self.command(target, rot, OPEN, speed=self.SLOW)
+        if self.phase_steps >= 8:
+            self._to("lift")
+        return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
+
     def command(self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, speed: float | None = None):
         """OSC_POSE action that follows a smooth reference toward the target pose, with gripper command ``grip``."""
         self._advance_reference(np.asarray(target_pos, dtype=np.float64), target_rot, speed or self.SPEED)
@@ -162,22 +180,8 @@ class LiftExpert(_PhaseExpert):
         if "yaw" not in self.memo or self.phase in ("approach", "descend"):  # square to a face, nearest yaw
             self.memo["yaw"] = nearest_yaw(_yaw_of(self.rot), _yaw_of(cube_rot), np.pi / 2)
         rot = down_rotation(float(self.memo["yaw"]))
-        if self.phase == "approach":
-            target = cube + [0.0, 0.0, 0.06]
-            dp, dr = self.errors(target, rot)
-            if dp < 0.015 and dr < 0.08:
-                self._to("descend")
-            return self.command(target, rot, OPEN)
-        if self.phase == "descend":
-            target = cube + [0.0, 0.0, -0.003]
-            if self.errors(target, rot)[0] < 0.008 or self.phase_steps > 30:
-                self.memo["grasp"] = target
-                self._to("grasp")
-            return self.command(target, rot, OPEN, speed=self.SLOW)
-        if self.phase == "grasp":
-            if self.phase_steps >= 8:
-                self._to("lift")
-            return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
+        if self.phase in ("approach", "descend", "grasp"):
+            return self.pick(cube, rot, above=0.06, depth=-0.003)
         target = np.asarray(self.memo["grasp"]) + [0.0, 0.0, 0.15]
         return self.command(target, rot, CLOSE)
 
@@ -207,22 +211,8 @@ class CanExpert(_PhaseExpert):
             self.memo["yaw"] = _yaw_of(self.rot)
         rot = down_rotation(float(self.memo["yaw"]))
         place = np.array([*(env.bin2_pos[:2] + self.PLACE_OFFSET), self.CARRY_Z])
-        if self.phase == "approach":
-            target = can + [0.0, 0.0, 0.08]
-            dp, dr = self.errors(target, rot)
-            if dp < 0.015 and dr < 0.08:
-                self._to("descend")
-            return self.command(target, rot, OPEN)
-        if self.phase == "descend":
-            target = can + [0.0, 0.0, 0.0]
-            if self.errors(target, rot)[0] < 0.008 or self.phase_steps > 30:
-                self.memo["grasp"] = target
-                self._to("grasp")
-            return self.command(target, rot, OPEN, speed=self.SLOW)
-        if self.phase == "grasp":
-            if self.phase_steps >= 8:
-                self._to("lift")
-            return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
+        if self.phase in ("approach", "descend", "grasp"):
+            return self.pick(can, rot, above=0.08, depth=0.0)
         if self.phase == "lift":
             target = np.array([*np.asarray(self.memo["grasp"])[:2], self.CARRY_Z])
             if self.pos[2] > self.CARRY_Z - 0.05:

@@ -14,6 +14,7 @@ from safetensors.torch import load_file, save_file
 
 from wrappers import make_alphas_cumprod
 
+from .transformer import TransformerForDiffusion
 from .unet import ConditionalUnet1D
 
 FORMAT = "falcon-policy/1"
@@ -54,8 +55,8 @@ class LinearNormalizer:
 
 
 class UnetPolicy:
-    """A Diffusion-Policy-style chunked policy (ConditionalUnet1D, global obs conditioning) following the
-    Falcon policy protocol.
+    """A Diffusion-Policy-style chunked policy following the Falcon policy protocol: a ConditionalUnet1D (global
+    obs conditioning) or a TransformerForDiffusion (one token per obs step), as its config says.
 
     Example::
 
@@ -100,15 +101,36 @@ class UnetPolicy:
         return self.action_normalizer.unnormalize(a)
 
     def predict_noise(self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:
-        return self.net(latents, timesteps, obs.flatten(1))
+        return self.net(latents, timesteps, net_cond(self.config, obs))
 
     def recommended_falcon(self) -> dict[str, Any] | None:
         """The Falcon parameters this checkpoint's model card recommends (per solver), if any."""
         return self.config.get("falcon")
 
 
-def build_net(config: dict) -> ConditionalUnet1D:
+def net_cond(config: dict, obs: torch.Tensor) -> torch.Tensor:
+    """The network's conditioning from normalized obs [B, T_o, D_o]: flattened for the UNet (global FiLM
+    conditioning), one token per step for the transformer."""
+    return obs if config["model"].get("type") == "TransformerForDiffusion" else obs.flatten(1)
+
+
+def build_net(config: dict) -> torch.nn.Module:
+    """The noise predictor a config describes: ``ConditionalUnet1D`` (default) or ``TransformerForDiffusion``."""
     m = config["model"]
+    if m.get("type") == "TransformerForDiffusion":
+        return TransformerForDiffusion(
+            input_dim=config["action_dim"],
+            output_dim=config["action_dim"],
+            horizon=config["horizon"],
+            n_obs_steps=config["obs_steps"],
+            cond_dim=config["obs_dim"],
+            n_layer=m["n_layer"],
+            n_head=m["n_head"],
+            n_emb=m["n_emb"],
+            p_drop_emb=m.get("p_drop_emb", 0.0),
+            p_drop_attn=m.get("p_drop_attn", 0.3),
+            causal_attn=m.get("causal_attn", True),
+        )
     return ConditionalUnet1D(
         input_dim=config["action_dim"],
         global_cond_dim=config["obs_dim"] * config["obs_steps"],

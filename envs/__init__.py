@@ -20,3 +20,5 @@ if "falcon/Transport-v0" not in registry:
     register(id="falcon/Transport-v0", entry_point=_ROBOMIMIC, kwargs={"task": "transport"}, max_episode_steps=700)
 if "falcon/ToolHang-v0" not in registry:
     register(id="falcon/ToolHang-v0", entry_point=_ROBOMIMIC, kwargs={"task": "tool_hang"}, max_episode_steps=700)
+if "falcon/MetaWorld-v0" not in registry:  # metaworld is imported when an env is made, not here
+    register(id="falcon/MetaWorld-v0", entry_point="envs.metaworld:MetaWorldEnv", max_episode_steps=500)

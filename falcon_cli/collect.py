@@ -10,7 +10,7 @@ import numpy as np
 import typer
 
 from .dataset import append_episodes
-from .registry import TEST_SEED_START, get_task
+from .registry import TEST_SEED_START, env_name, get_task
 from .ui import console, progress_bar
 
 
@@ -32,7 +32,10 @@ def run_expert(episode_fn: Callable[[int], dict], seeds: list[int], workers: int
 
 
 def collect(
-    env: str = typer.Argument(..., help="Env to collect demos for (pusht, blockpush, lift, can, square)."),
+    env: str = typer.Argument(..., help="Env to collect demos for (pusht, blockpush, lift, can, square, metaworld)."),
+    task_name: str | None = typer.Option(
+        None, "--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3."
+    ),
     episodes: int = typer.Option(200, help="Number of demos to keep."),
     out: Path | None = typer.Option(None, help="Zarr replay buffer to create or append to (default: data/ENV.zarr)."),
     seed: int | None = typer.Option(
@@ -42,6 +45,7 @@ def collect(
     keep_failed: bool = typer.Option(False, help="Also keep episodes the expert failed."),
 ) -> None:
     """Collect scripted-expert demos in Diffusion Policy's zarr layout (appendable, seeded, below the test seeds)."""
+    env = env_name(env, task_name)
     task = get_task(env, need_expert=True)
     out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []
@@ -83,12 +87,18 @@ def collect(
 
 
 def expert(
-    env: str = typer.Argument(..., help="Env whose expert to measure (pusht, blockpush, lift, can, square)."),
+    env: str = typer.Argument(
+        ..., help="Env whose expert to measure (pusht, blockpush, lift, can, square, metaworld)."
+    ),
+    task_name: str | None = typer.Option(
+        None, "--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3."
+    ),
     episodes: int = typer.Option(100, help="Episodes (test seeds from --seed)."),
     seed: int = typer.Option(TEST_SEED_START, help="First test seed."),
     workers: int = typer.Option(2, help="Parallel processes."),
 ) -> None:
     """Measure the scripted expert on test seeds: success rate, mean final reward, steps."""
+    env = env_name(env, task_name)
     task = get_task(env, need_expert=True)
     results = run_expert(task.expert_episode, list(range(seed, seed + episodes)), workers, f"{env} expert")
     succ = np.array([r["success"] for r in results])

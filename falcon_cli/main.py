@@ -37,7 +37,7 @@ def _register() -> None:
     app.command(help=collect.__doc__)(collect)
     app.command(help=expert.__doc__)(expert)
     app.command(help=train.__doc__)(train)
-    from .eval_cmd import make_eval
+    from .eval_cmd import make_eval, make_metaworld_eval
     from .plots import plot_app
     from .registry import TASKS
 
@@ -48,6 +48,8 @@ def _register() -> None:
     for env in TASKS:
         cmd = make_eval(env)
         eval_app.command(name=env, help=cmd.__doc__)(cmd)
+    cmd = make_metaworld_eval()
+    eval_app.command(name="metaworld", help=cmd.__doc__)(cmd)
 
 
 @app.command()

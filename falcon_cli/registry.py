@@ -119,6 +119,50 @@ def _robomimic(name: str) -> Callable[[], Task]:
     return make
 
 
+METAWORLD_TASKS = ("button-press-v3", "drawer-open-v3", "door-open-v3", "hammer-v3", "pick-place-v3")
+# the paper's Table 9: 3D Diffusion Policy DDIM-10 + Falcon NFE speedup (pick-place is not in it)
+PAPER_METAWORLD_DDIM10 = {"button-press-v3": 4.71, "drawer-open-v3": 2.55, "door-open-v3": 3.28, "hammer-v3": 3.25}
+
+
+def metaworld_task(task: str) -> Task:
+    """One MetaWorld v3 task as env ``metaworld/TASK`` (its demos, checkpoints and results are kept per task)."""
+    from envs.metaworld_expert import expert_episode
+
+    return Task(
+        name=f"metaworld/{task}",
+        env_id="falcon/MetaWorld-v0",
+        env_kwargs={"task": task},  # ends on success, as the paper's evaluation counts it
+        expert_name=f"metaworld.policies scripted policy for {task}",
+        expert_episode=partial(expert_episode, task),
+        data_keys=("obs", "action"),
+        obs_type="state",
+        obs_dim=39,
+        action_dim=4,
+        obs_from_data=lambda d: d["obs"],
+        obs_from_env=lambda obs: obs,
+        max_steps=500,
+        score=lambda rewards: float(max(rewards)),
+    )
+
+
+def env_name(env: str, task: str | None) -> str:
+    """The env key the CLI works with: ``metaworld`` + ``--task T`` becomes ``metaworld/T``."""
+    import typer
+
+    if env == "metaworld":
+        if not task:
+            raise typer.BadParameter(f"metaworld needs --task, e.g. --task {METAWORLD_TASKS[0]}")
+        return f"metaworld/{task}"
+    if task:
+        raise typer.BadParameter(f"--task is for metaworld only, not {env}")
+    return env
+
+
+def cli_name(env: str) -> str:
+    """How a user names ``env`` on the command line (``metaworld/T`` is ``metaworld --task T``)."""
+    return env.replace("metaworld/", "metaworld --task ", 1)
+
+
 TASKS: dict[str, Callable[[], Task]] = {  # envs with `falcon eval`
     "pusht": _pusht,
     "blockpush": _blockpush,
@@ -131,8 +175,15 @@ def get_task(name: str, need_expert: bool = False) -> Task:
     """The env's Task; with ``need_expert``, refuse envs that have no scripted expert."""
     import typer
 
+    if name.startswith("metaworld/"):
+        from envs.metaworld import task_names
+
+        mw = name.split("/", 1)[1]
+        if mw not in task_names():
+            raise typer.BadParameter(f"unknown MetaWorld task {mw!r}; e.g. {', '.join(METAWORLD_TASKS)}")
+        return metaworld_task(mw)
     if name not in DEMO_TASKS:
-        raise typer.BadParameter(f"unknown env {name!r}; available: {', '.join(DEMO_TASKS)}")
+        raise typer.BadParameter(f"unknown env {name!r}; available: {', '.join(DEMO_TASKS)}, metaworld --task T")
     task = DEMO_TASKS[name]()
     if need_expert and not task.has_expert:
         experts = [n for n in DEMO_TASKS if DEMO_TASKS[n]().has_expert]

@@ -1,4 +1,5 @@
-"""``falcon train``: a Diffusion-Policy-style ConditionalUnet1D on expert demos, sized for a CPU."""
+"""``falcon train``: a Diffusion-Policy-style noise predictor (ConditionalUnet1D or TransformerForDiffusion) on
+expert demos, sized for a CPU."""
 
 from __future__ import annotations
 
@@ -12,11 +13,11 @@ import numpy as np
 import torch
 import typer
 
-from checkpoints.policy import LinearNormalizer, build_net, save_policy
+from checkpoints.policy import LinearNormalizer, build_net, net_cond, save_policy
 from wrappers import make_alphas_cumprod
 
 from .dataset import read_episodes
-from .registry import get_task
+from .registry import env_name, get_task
 from .ui import console, progress_bar
 
 
@@ -30,6 +31,47 @@ def window_indices(episode_ends: np.ndarray, horizon: int, pad_before: int, pad_
             out.append(start + np.clip(np.arange(s, s + horizon), 0, length - 1))
         start = int(end)
     return np.asarray(out, dtype=np.int64)
+
+
+def model_config(
+    arch: str, down_dims: str, kernel_size: int, embed_dim: int, layers: int, heads: int, emb: int, attn_dropout: float
+) -> dict:
+    """The ``model`` section of a checkpoint config for ``arch`` (unet | transformer)."""
+    if arch == "unet":
+        return {
+            "type": "ConditionalUnet1D",
+            "down_dims": [int(d) for d in down_dims.split(",")],
+            "kernel_size": kernel_size,
+            "n_groups": 8,
+            "diffusion_step_embed_dim": embed_dim,
+            "cond_predict_scale": True,
+            "obs_as_global_cond": True,
+        }
+    if arch == "transformer":
+        return {
+            "type": "TransformerForDiffusion",
+            "n_layer": layers,
+            "n_head": heads,
+            "n_emb": emb,
+            "p_drop_emb": 0.0,
+            "p_drop_attn": attn_dropout,
+            "causal_attn": True,
+            "time_as_cond": True,
+            "obs_as_cond": True,
+        }
+    raise typer.BadParameter(f"unknown --arch {arch!r}; choose unet or transformer")
+
+
+def optimizer(net: torch.nn.Module, arch: str, lr: float) -> torch.optim.Optimizer:
+    """Diffusion Policy's optimizers: AdamW(0.95, 0.999, wd 1e-6) for the UNet; for the transformer AdamW(0.9,
+    0.95) with weight decay 1e-3 on the linear and attention weights only (not biases, norms, embeddings)."""
+    if arch == "unet":
+        return torch.optim.AdamW(net.parameters(), lr=lr, betas=(0.95, 0.999), weight_decay=1e-6)
+    decay = [p for n, p in net.named_parameters() if n.endswith("weight") and p.ndim == 2 and "emb" not in n]
+    ids = {id(p) for p in decay}
+    rest = [p for p in net.parameters() if id(p) not in ids]
+    groups = [{"params": decay, "weight_decay": 1e-3}, {"params": rest, "weight_decay": 0.0}]
+    return torch.optim.AdamW(groups, lr=lr, betas=(0.9, 0.95))
 
 
 class EMA:
@@ -50,16 +92,26 @@ class EMA:
 
 
 def train(
-    env: str = typer.Argument(..., help="Env the demos come from (pusht, blockpush, lift, can, square)."),
+    env: str = typer.Argument(..., help="Env the demos come from (pusht, blockpush, lift, can, square, metaworld)."),
+    task_name: str | None = typer.Option(
+        None, "--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3."
+    ),
     data: Path | None = typer.Option(None, help="Zarr replay buffer from `falcon collect` (default: data/ENV.zarr)."),
     out: Path | None = typer.Option(None, help="Checkpoint directory to write (default: results/ENV_ckpt)."),
     steps: int = typer.Option(20000, help="Gradient steps (training stops earlier at --minutes)."),
     minutes: float = typer.Option(90.0, help="Wall-clock budget in minutes."),
     batch_size: int = typer.Option(256),
     lr: float = typer.Option(1e-4),
+    arch: str = typer.Option(
+        "unet", help="Noise predictor: unet (ConditionalUnet1D) or transformer (Diffusion Policy's DP-T)."
+    ),
     down_dims: str = typer.Option("64,128,256", help="UNet widths per level."),
-    kernel_size: int = typer.Option(5),
-    embed_dim: int = typer.Option(64, help="Diffusion-step embedding size."),
+    kernel_size: int = typer.Option(5, help="UNet kernel size."),
+    embed_dim: int = typer.Option(64, help="UNet diffusion-step embedding size."),
+    layers: int = typer.Option(6, help="Transformer decoder layers."),
+    heads: int = typer.Option(4, help="Transformer attention heads."),
+    emb: int = typer.Option(128, help="Transformer token width."),
+    attn_dropout: float = typer.Option(0.3, help="Transformer attention dropout (Diffusion Policy: 0.3)."),
     obs_steps: int = typer.Option(2),
     horizon: int = typer.Option(16),
     action_steps: int = typer.Option(8),
@@ -72,6 +124,7 @@ def train(
     ),
 ) -> None:
     """Train a chunked diffusion policy (DDPM 100 steps, squaredcos_cap_v2, epsilon, clip, EMA)."""
+    env = env_name(env, task_name)
     task = get_task(env)
     data = data or Path(f"data/{env}.zarr")
     out = out or Path(f"results/{env}_ckpt")
@@ -95,9 +148,6 @@ def train(
             raise typer.BadParameter(f"--init {init} was trained on {start_policy.config.get('env')!r}, not {env!r}")
         obs_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["obs"])
         act_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["action"])
-        m = start_policy.config["model"]
-        down_dims = ",".join(str(d) for d in m["down_dims"])
-        kernel_size, embed_dim = m["kernel_size"], m["diffusion_step_embed_dim"]
     nobs, nact = obs_norm.normalize(obs), act_norm.normalize(act)
     windows = torch.from_numpy(window_indices(ends, horizon, obs_steps - 1, action_steps - 1))
     config = {
@@ -109,15 +159,11 @@ def train(
         "horizon": horizon,
         "action_steps": action_steps,
         "action_start": obs_steps - 1,
-        "model": {
-            "type": "ConditionalUnet1D",
-            "down_dims": [int(d) for d in down_dims.split(",")],
-            "kernel_size": kernel_size,
-            "n_groups": 8,
-            "diffusion_step_embed_dim": embed_dim,
-            "cond_predict_scale": True,
-            "obs_as_global_cond": True,
-        },
+        "model": (
+            dict(start_policy.config["model"])
+            if start_policy is not None
+            else model_config(arch, down_dims, kernel_size, embed_dim, layers, heads, emb, attn_dropout)
+        ),
         "scheduler": {
             "num_train_timesteps": 100,
             "beta_schedule": "squaredcos_cap_v2",
@@ -140,7 +186,8 @@ def train(
         net.load_state_dict(start_policy.net.state_dict())
     n_params = sum(p.numel() for p in net.parameters())
     ema = EMA(net)
-    opt = torch.optim.AdamW(net.parameters(), lr=lr, betas=(0.95, 0.999), weight_decay=1e-6)
+    arch = "transformer" if config["model"]["type"] == "TransformerForDiffusion" else "unet"
+    opt = optimizer(net, arch, lr)
     warmup = 500
 
     def lr_at(step: int) -> float:
@@ -174,12 +221,13 @@ def train(
         }
         save_policy(out, config, ema.model)
 
+    net.train()  # dropout on (the transformer's); the EMA copy that is saved stays in eval mode
     bar = progress_bar("train {task.description}")
     with bar:
         task_id = bar.add_task("", total=steps)
         for step in range(1, steps + 1):
             idx = windows[torch.from_numpy(rng.integers(0, len(windows), batch_size))]
-            o = nobs[idx[:, :obs_steps]].flatten(1)
+            o = net_cond(config, nobs[idx[:, :obs_steps]])
             x0 = nact[idx]
             t = torch.randint(0, 100, (batch_size,))
             noise = torch.randn_like(x0)

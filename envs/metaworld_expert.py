@@ -1,0 +1,73 @@
+"""MetaWorld v3 demos from metaworld's own scripted policies (``metaworld.policies.ENV_POLICY_MAP``).
+
+Each shipped policy reads metaworld's float64 observation (hand, gripper, object and goal positions) and returns
+a proportional hand move plus a gripper effort; its moves can exceed the action range, so they are clipped to
+[-1, 1] (the env would clip them anyway) and the clipped action is what gets recorded.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from envs.metaworld import ACT_DIM, MAX_STEPS, OBS_DIM, MetaWorldEnv, quiet_metaworld
+
+# the tasks this project collects demos for (easy to hard: buttons and drawers, doors, tool use, pick-and-place)
+EXPERT_TASKS: tuple[str, ...] = ("button-press-v3", "drawer-open-v3", "door-open-v3", "hammer-v3", "pick-place-v3")
+
+
+def scripted_policy(task: str):
+    """metaworld's scripted policy for ``task`` (any v3 name in ``ENV_POLICY_MAP``), with ``get_action(raw_obs)``."""
+    with quiet_metaworld():
+        from metaworld.policies import ENV_POLICY_MAP
+    if task not in ENV_POLICY_MAP:
+        raise ValueError(f"no scripted MetaWorld policy for {task!r}; available: v3 names such as {EXPERT_TASKS}")
+    return ENV_POLICY_MAP[task]()
+
+
+def expert_episode(task: str, seed: int, max_steps: int | None = None, extra_steps: int = 10) -> dict:
+    """Run metaworld's scripted policy for one episode of ``task`` from reset seed ``seed``; return its records.
+
+    The episode ends ``extra_steps`` after the first success (short demos) or at ``max_steps`` (default: the
+    env's 500). Records, one row per env step with the observation before the action: ``obs`` [T, 39] and
+    ``action`` [T, 4] (float32, actions clipped to [-1, 1]); outcome: ``success``, ``max_reward``,
+    ``final_reward``, ``steps``, ``first_success`` (step count when success first held, or -1).
+
+    Example::
+
+        >>> ep = expert_episode("button-press-v3", 100000)
+        >>> ep["success"], ep["obs"].shape[1], ep["action"].shape[1]
+        (True, 39, 4)
+    """
+    policy = scripted_policy(task)
+    max_steps = MAX_STEPS if max_steps is None else max_steps
+    env = MetaWorldEnv(task, terminate_on_success=False, max_steps=max_steps)  # step on after success
+    try:
+        obs, info = env.reset(seed=seed)
+        observations, actions, rewards = [], [], [0.0]
+        first_success = -1
+        with warnings.catch_warnings():  # policies warn whenever a move exceeds [-1, 1]; clipping is intended
+            warnings.filterwarnings("ignore", message="Constant")
+            for t in range(max_steps):
+                observations.append(obs)
+                action = np.clip(policy.get_action(env.raw_obs), -1.0, 1.0).astype(np.float32)
+                actions.append(action)
+                obs, reward, _, _, info = env.step(action)
+                rewards.append(reward)
+                if info["is_success"] and first_success < 0:
+                    first_success = t + 1
+                if first_success >= 0 and t + 1 >= first_success + extra_steps:
+                    break
+    finally:
+        env.close()
+    return {
+        "seed": seed,
+        "obs": np.asarray(observations, dtype=np.float32).reshape(-1, OBS_DIM),
+        "action": np.asarray(actions, dtype=np.float32).reshape(-1, ACT_DIM),
+        "success": first_success >= 0,
+        "max_reward": float(max(rewards)),
+        "final_reward": float(rewards[-1]),
+        "steps": len(actions),
+        "first_success": first_success,
+    }

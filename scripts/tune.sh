@@ -25,12 +25,12 @@ R="--delta 0.1 --kappa 1 --k-min 10"
 case "$ENV" in
 lift|can|square)  # most informative first: stop early when time is short, rerun to continue
   run ddpm_plain --solver ddpm --no-falcon
-  run ddpm_eps0.2_shift --solver ddpm --epsilon 0.2 $R --shift
+  run ddpm_eps0.1 --solver ddpm --epsilon 0.1 $R --no-shift
   run ddim_plain --solver ddim --no-falcon
   run ddim_literal --solver ddim --epsilon 0.05 $R --no-shift
-  run ddpm_eps0.1 --solver ddpm --epsilon 0.1 $R --no-shift
-  run ddpm_eps0.2 --solver ddpm --epsilon 0.2 $R --no-shift
   run ddpm_literal --solver ddpm --epsilon 0.05 $R --no-shift
+  run ddpm_eps0.2_shift --solver ddpm --epsilon 0.2 $R --shift
+  run ddpm_eps0.2 --solver ddpm --epsilon 0.2 $R --no-shift
   run ddim_eps0.2_shift --solver ddim --epsilon 0.2 $R --shift
   ;;
 *)

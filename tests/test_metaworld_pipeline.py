@@ -10,9 +10,10 @@ import json
 import pytest
 from cli_helpers import run_ok, runner
 
-from checkpoints import load_policy
+from checkpoints import bundled, load_policy
 from falcon_cli.dataset import read_episodes
 from falcon_cli.main import app
+from falcon_cli.registry import METAWORLD_TASKS
 
 pytest.importorskip("metaworld")
 TASK = "button-press-v3"
@@ -58,5 +59,18 @@ def test_task_option_errors():
     assert result.exit_code == 2 and "--task is for metaworld only" in result.output
     result = runner.invoke(app, ["eval", "metaworld", "--task", "no-such-task-v3", "--episodes", "1"])
     assert result.exit_code == 2 and "unknown MetaWorld task" in " ".join(result.output.split())
-    result = runner.invoke(app, ["eval", "metaworld", "--all", "--episodes", "1"])
-    assert result.exit_code == 2 and "no MetaWorld checkpoint is bundled" in " ".join(result.output.split())
+    result = runner.invoke(app, ["eval", "metaworld", "--task", TASK, "--all", "--episodes", "1"])
+    assert result.exit_code == 2 and "either --task T or --all" in result.output
+
+
+def test_eval_all_bundled_tasks_one_table(tmp_path):
+    """`--all` runs every bundled task and sums them up beside the paper's DDIM-10 + Falcon speedups."""
+    out = tmp_path / "mw.json"
+    args = ["eval", "metaworld", "--all", "--episodes", "1", "--solver", "ddim", "--steps", "2", "--compare"]
+    result = run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
+    text = " ".join(result.output.split())
+    assert "falcon eval metaworld --all" in text and "4.71x" in text  # button-press, the paper's Table 9
+    for task in METAWORLD_TASKS:
+        assert (bundled(f"metaworld/{task}") / "config.json").exists()
+        report = json.loads((tmp_path / f"mw_{task}.json").read_text())
+        assert report["env"] == f"metaworld/{task}" and len(report["runs"]) == 2

@@ -39,3 +39,14 @@ def test_lift_smoke_eval_compare_on_the_bundled_checkpoint(tmp_path):
         ep = run["episodes"][0]
         assert ep["score"] in (0.0, 1.0) and ep["success"] == (ep["score"] == 1.0)
         assert ep["steps"] <= 400 and (not ep["success"] or ep["steps"] < 400)  # ends at success
+
+
+@pytest.mark.parametrize("env,obs_dim", [("can", 23), ("square", 23)])
+def test_bundled_can_and_square_checkpoints(env, obs_dim):
+    """Small enough to ship, made for their env, with the tuned DDPM epsilon the model card states."""
+    policy = load_policy(bundled(env))
+    assert policy.config["env"] == env and (policy.obs_dim, policy.action_dim) == (obs_dim, 7)
+    assert (bundled(env) / "model.safetensors").stat().st_size <= 10 * 2**20
+    rec = policy.recommended_falcon()
+    assert rec["ddpm"]["epsilon"] == 0.1 and rec["ddpm"]["shift"] is False
+    assert rec["ddim"]["epsilon"] == 0.05 and policy.config["data"]["episodes"] == 200

@@ -11,7 +11,8 @@ import warnings
 
 import numpy as np
 
-from envs.metaworld import ACT_DIM, MAX_STEPS, OBS_DIM, MetaWorldEnv, quiet_metaworld
+from envs.demo_recorder import record_demo
+from envs.metaworld import MAX_STEPS, MetaWorldEnv, quiet_metaworld
 
 # the tasks this project collects demos for (easy to hard: buttons and drawers, doors, tool use, pick-and-place)
 EXPERT_TASKS: tuple[str, ...] = ("button-press-v3", "drawer-open-v3", "door-open-v3", "hammer-v3", "pick-place-v3")
@@ -44,30 +45,11 @@ def expert_episode(task: str, seed: int, max_steps: int | None = None, extra_ste
     max_steps = MAX_STEPS if max_steps is None else max_steps
     env = MetaWorldEnv(task, terminate_on_success=False, max_steps=max_steps)  # step on after success
     try:
-        obs, info = env.reset(seed=seed)
-        observations, actions, rewards = [], [], [0.0]
-        first_success = -1
+        obs, _ = env.reset(seed=seed)
         with warnings.catch_warnings():  # policies warn whenever a move exceeds [-1, 1]; clipping is intended
             warnings.filterwarnings("ignore", message="Constant")
-            for t in range(max_steps):
-                observations.append(obs)
-                action = np.clip(policy.get_action(env.raw_obs), -1.0, 1.0).astype(np.float32)
-                actions.append(action)
-                obs, reward, _, _, info = env.step(action)
-                rewards.append(reward)
-                if info["is_success"] and first_success < 0:
-                    first_success = t + 1
-                if first_success >= 0 and t + 1 >= first_success + extra_steps:
-                    break
+            return record_demo(
+                env, obs, lambda: np.clip(policy.get_action(env.raw_obs), -1.0, 1.0), seed, max_steps, extra_steps
+            )
     finally:
         env.close()
-    return {
-        "seed": seed,
-        "obs": np.asarray(observations, dtype=np.float32).reshape(-1, OBS_DIM),
-        "action": np.asarray(actions, dtype=np.float32).reshape(-1, ACT_DIM),
-        "success": first_success >= 0,
-        "max_reward": float(max(rewards)),
-        "final_reward": float(rewards[-1]),
-        "steps": len(actions),
-        "first_success": first_success,
-    }

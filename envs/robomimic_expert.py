@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .demo_recorder import record_demo
 from .robomimic import RoboMimicEnv
 
 POS_SCALE, ROT_SCALE = 0.05, 0.5  # metres / radians per unit action (robosuite's default OSC_POSE)
@@ -331,29 +332,7 @@ def expert_episode(task: str, seed: int, max_steps: int | None = None, extra_ste
     env = RoboMimicEnv(task)
     max_steps = env.max_steps if max_steps is None else max_steps
     try:
-        obs, info = env.reset(seed=seed)
-        expert = EXPERTS[task](env)
-        observations, actions, rewards = [], [], [0.0]
-        first_success = -1
-        for t in range(max_steps):
-            observations.append(obs)
-            action = expert.act()
-            actions.append(action)
-            obs, reward, _, _, info = env.step(action)
-            rewards.append(reward)
-            if info["is_success"] and first_success < 0:
-                first_success = t + 1
-            if first_success >= 0 and t + 1 >= first_success + extra_steps:
-                break
+        obs, _ = env.reset(seed=seed)
+        return record_demo(env, obs, EXPERTS[task](env).act, seed, max_steps, extra_steps)
     finally:
         env.close()
-    return {
-        "seed": seed,
-        "obs": np.asarray(observations, dtype=np.float32),
-        "action": np.asarray(actions, dtype=np.float32),
-        "success": first_success >= 0,
-        "max_reward": float(max(rewards)),
-        "final_reward": float(rewards[-1]),
-        "steps": len(actions),
-        "first_success": first_success,
-    }

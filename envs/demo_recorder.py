@@ -1,0 +1,49 @@
+"""The episode loop every scripted expert shares: act, step, record, and stop a few steps after success."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+
+def record_demo(
+    env: gym.Env, obs: np.ndarray, act: Callable[[], np.ndarray], seed: int, max_steps: int, extra_steps: int
+) -> dict:
+    """Run ``act`` (the expert's next action, read from the env's state) from the reset observation ``obs``.
+
+    The episode ends ``extra_steps`` after the first success (short demos) or at ``max_steps``. Records, one row
+    per env step with the observation before the action: ``obs`` [T, D] and ``action`` [T, D_a] (float32);
+    outcome: ``success``, ``max_reward``, ``final_reward``, ``steps``, ``first_success`` (step count when success
+    first held, or -1).
+
+    Example::
+
+        >>> from envs.robomimic import RoboMimicEnv
+        >>> from envs.robomimic_expert import LiftExpert
+        >>> env = RoboMimicEnv("lift"); obs, _ = env.reset(seed=0)
+        >>> ep = record_demo(env, obs, LiftExpert(env).act, seed=0, max_steps=400, extra_steps=10)
+    """
+    observations, actions, rewards = [], [], [0.0]
+    first_success = -1
+    for t in range(max_steps):
+        observations.append(obs)
+        action = act()
+        actions.append(action)
+        obs, reward, _, _, info = env.step(action)
+        rewards.append(float(reward))
+        if info["is_success"] and first_success < 0:
+            first_success = t + 1
+        if first_success >= 0 and t + 1 >= first_success + extra_steps:
+            break
+    return {
+        "seed": seed,
+        "obs": np.asarray(observations, dtype=np.float32).reshape(len(observations), -1),
+        "action": np.asarray(actions, dtype=np.float32).reshape(len(actions), -1),
+        "success": first_success >= 0,
+        "max_reward": float(max(rewards)),
+        "final_reward": float(rewards[-1]),
+        "steps": len(actions),
+        "first_success": first_success,
+    }

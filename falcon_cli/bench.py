@@ -24,7 +24,7 @@ from typer.core import TyperGroup
 
 from .eval_cmd import DEFAULT_STEPS, SOLVER_NAMES, falcon_params, load_checked
 from .evaluate import RunSpec, run_arm, summarize
-from .registry import TASKS, TEST_SEED_START, get_task
+from .registry import PAPER_METAWORLD_DDIM10, TASKS, TEST_SEED_START, get_task
 from .ui import console, progress_bar
 
 # The paper's figures beside ours (NFE speedup of X+Falcon over X; RoboMimic: the ph datasets, Table 3;
@@ -34,7 +34,29 @@ PAPER = {
     "lift": {"ddpm": {"speedup": 7.78}, "ddim": {"speedup": 2.13}, "dpmsolver++": {"speedup": 2.48}},
     "can": {"ddpm": {"speedup": 2.84}, "ddim": {"speedup": 2.45}, "dpmsolver++": {"speedup": 1.09}},
     "square": {"ddpm": {"speedup": 2.70}, "ddim": {"speedup": 2.15}, "dpmsolver++": {"speedup": 1.11}},
+    # MetaWorld, Table 9: DDIM with 10 steps only
+    **{f"metaworld/{t}": {"ddim": {"speedup": v, "steps": 10}} for t, v in PAPER_METAWORLD_DDIM10.items()},
 }
+
+
+def paper_figure(env: str, solver: str, steps: int) -> dict:
+    """The paper's figure for this env and solver, when it used the same number of steps ({} if none)."""
+    paper = PAPER.get(env, {}).get(solver, {})
+    return paper if paper.get("steps", DEFAULT_STEPS[solver]) == steps else {}
+
+
+def parse_steps(text: str) -> dict[str, int]:
+    """``"ddim=10,dpmsolver=20"`` -> steps per solver, over the defaults (DDPM 100, DDIM 16, DPM-Solver++ 16)."""
+    steps = dict(DEFAULT_STEPS)
+    for item in filter(None, (p.strip() for p in text.split(","))):
+        name, _, value = item.partition("=")
+        key = SOLVER_NAMES.get(name.strip().lower())
+        if key is None or not value.strip().isdigit() or int(value) < 1:
+            raise typer.BadParameter(f"--steps takes SOLVER=N pairs, e.g. ddim=10; got {item!r}")
+        steps[key] = int(value)
+    return steps
+
+
 ARMS = ("plain", "Falcon", "Falcon shift", "equal-NFE", "warm start")
 ABLATE_PARAMS = ("epsilon", "delta", "k_min", "kappa", "buffer_size", "score_stride", "selection")
 
@@ -58,7 +80,15 @@ def bundled_envs() -> list[str]:
     """Envs with `falcon eval` whose bundled checkpoint exists."""
     from checkpoints import bundled
 
-    return [env for env in TASKS if (bundled(env) / "config.json").exists()]
+    from .registry import METAWORLD_TASKS, metaworld_task
+
+    names = [*TASKS, *(metaworld_task(t).name for t in METAWORLD_TASKS)]
+    return [env for env in names if (bundled(env) / "config.json").exists()]
+
+
+def slug(env: str) -> str:
+    """File-name form of an env name (``metaworld/hammer-v3`` -> ``metaworld-hammer-v3``)."""
+    return env.replace("/", "-")
 
 
 def falcon_arms(policy, solver: str, n: int) -> tuple[RunSpec, RunSpec, bool]:
@@ -77,7 +107,17 @@ def _extra(smoke_steps: int | None) -> dict:
 
 
 def run_solver(
-    env: str, ckpt: Path, policy, solver: str, n: int, seeds: list[int], workers: int, log: Path, smoke_steps, progress
+    env: str,
+    ckpt: Path,
+    policy,
+    solver: str,
+    n: int,
+    seeds: list[int],
+    workers: int,
+    log: Path,
+    smoke_steps,
+    progress,
+    threads: int | None = None,
 ) -> dict:
     """The five arms for one env and solver; returns {arm: summary} plus the equal-NFE step count."""
     extra = _extra(smoke_steps)
@@ -88,7 +128,7 @@ def run_solver(
     modes = get_task(env).modes
     for spec in (plain, literal, shifted):
         spec.label = f"{env} {solver}-{n} {spec.label}"
-        eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress)
+        eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress, threads)
         out[spec.label.split(f"{n} ", 1)[1]] = {"spec": spec.__dict__, "summary": summarize(eps, n, modes)}
     ref = out["Falcon shift" if rec_shift else "Falcon"]["summary"]
     k = max(1, min(n, math.ceil(ref["nfe_mean"])))
@@ -97,7 +137,7 @@ def run_solver(
         solver, n, None, f"{env} {solver}-{n} warm start ({k} steps)", extra, {"steps": k, "source": "chunk"}
     )
     for name, spec in (("equal-NFE", equal), ("warm start", warm)):
-        eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress)
+        eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress, threads)
         out[name] = {"spec": spec.__dict__, "summary": summarize(eps, n, modes)}
     out["equal_nfe_steps"] = k
     out["recommended"] = "Falcon shift" if rec_shift else "Falcon"
@@ -140,8 +180,8 @@ def checks(env: str, solver: str, res: dict) -> list[str]:
     rec_name = res["recommended"]
     rec = res[rec_name]["summary"]
     equal = res["equal-NFE"]["summary"]
-    diff = (rec["success_rate"] - plain["success_rate"]) * 100
-    vs_equal = (rec["success_rate"] - equal["success_rate"]) * 100
+    diff = round((rec["success_rate"] - plain["success_rate"]) * 100, 6)  # -2.0000000000000018 is 2 points
+    vs_equal = round((rec["success_rate"] - equal["success_rate"]) * 100, 6)
     wall = plain["latency_ms_mean"] / rec["latency_ms_mean"]
     lines = [
         f"{rec_name} vs plain: {diff:+.0f} points ({'within' if diff >= -2 else 'NOT within'} 2 points)",
@@ -149,7 +189,7 @@ def checks(env: str, solver: str, res: dict) -> list[str]:
         f"wall-clock speedup {wall:.2f}x vs NFE speedup {rec['speedup']:.2f}x "
         f"({'>=' if wall >= 0.85 * rec['speedup'] else '<'} 0.85x of it)",
     ]
-    paper = PAPER.get(env, {}).get(solver)
+    paper = paper_figure(env, solver, res["plain"]["spec"]["steps"])
     if paper:
         ok = rec["speedup"] >= paper["speedup"]
         lines.append(
@@ -158,7 +198,7 @@ def checks(env: str, solver: str, res: dict) -> list[str]:
     return lines
 
 
-def write_markdown(path: Path, report: dict) -> None:
+def write_markdown(path: Path, report: dict, assets: str = "") -> None:
     """BENCHMARKS.md: the command and machine on top, then per env and solver the five arms and the checks."""
     lines = [
         "# Falcon benchmarks",
@@ -175,11 +215,12 @@ def write_markdown(path: Path, report: dict) -> None:
         "(`shift=False`) and time-aligned (`shift=True`); the same solver with ceil(recommended Falcon arm's mean NFE)",
         "steps (equal-NFE); a warm start at that NFE (previous chunk shifted by T_a, noised to the timestep leaving",
         "that many steps). NFE speedup = plain steps / mean NFE per decision (scoring call included); wall speedup =",
-        "plain mean decision latency / the arm's.",
+        "plain mean decision latency / the arm's. Peak RSS: the largest high-water mark of a worker process",
+        "(torch, the simulator and every episode that worker ran).",
         "",
     ]
     for env, per_solver in report["results"].items():
-        lines += [f"## {env}", "", f"![success vs NFE]({Path(report['plots'][env]).name})", ""]
+        lines += [f"## {env}", "", f"![success vs NFE]({assets}{Path(report['plots'][env]).name})", ""]
         for solver, res in per_solver.items():
             n = res["plain"]["spec"]["steps"]
             lines += [f"### {env}, {solver}-{n} (recommended Falcon arm: {res['recommended']})", ""]
@@ -195,12 +236,36 @@ def write_markdown(path: Path, report: dict) -> None:
                     m = res[arm]["summary"]["modes"]
                     cells = [f"{f:.0%}" for f in m["freq"]]
                     lines.append(f"| {arm} | " + " | ".join(cells) + f" | {m['entropy_bits']:.2f} bits |")
-            paper = PAPER.get(env, {}).get(solver)
+            paper = paper_figure(env, solver, n)
             lines += ["", "Checks:", ""] + [f"- {c}" for c in checks(env, solver, res)]
-            if paper:
-                lines.append(f"- paper ({solver}+Falcon): {paper}")
+            if "success" in paper:
+                lines.append(f"- paper: success {paper['plain_success']:.0%} plain, {paper['success']:.0%} with Falcon")
             lines.append("")
+    lines += ablation_markdown(report.get("ablations", []), assets)
     path.write_text("\n".join(lines))
+
+
+def ablation_markdown(ablations: list[dict], assets: str = "") -> list[str]:
+    """One table per `falcon bench ablate` result found in the output folder (the paper's ablation figures)."""
+    if not ablations:
+        return []
+    lines = ["## Ablations", "", "From `falcon bench ablate` runs in the same output folder (command above each).", ""]
+    for a in ablations:
+        lines += [f"### {a['env']}, {a['solver']}-{a['steps']}: {a['param']}", ""]
+        if a.get("command"):
+            lines += [f"`{a['command']}`", ""]
+        lines += [f"![ablation of {a['param']}]({assets}{Path(a['png']).name})", ""] if a.get("png") else []
+        lines += ["| value | success (95% CI) | score | NFE total | NFE speedup | wall speedup |", "|---" * 6 + "|"]
+        base = a["rows"][0]["summary"]
+        for r in a["rows"]:
+            s = r["summary"]
+            lo, hi = s["success_ci95"]
+            lines.append(
+                f"| {r['label']} | {s['success_rate']:.0%} ({lo:.0%}-{hi:.0%}) | {s['mean_score']:.3f} | "
+                f"{s['nfe_mean']:.1f} | {s['speedup']:.2f}x | {base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x |"
+            )
+        lines.append("")
+    return lines
 
 
 def plot_env(path: Path, env: str, per_solver: dict) -> None:
@@ -227,7 +292,7 @@ def plot_env(path: Path, env: str, per_solver: dict) -> None:
                 capsize=2,
                 label=f"{solver} {arm}",
             )
-        paper = PAPER.get(env, {}).get(solver)
+        paper = paper_figure(env, solver, res["plain"]["spec"]["steps"])
         if paper:
             ax.axvline(res["plain"]["spec"]["steps"] / paper["speedup"], color=colour, ls=":", lw=1)
     ax.set_xscale("log")
@@ -260,9 +325,11 @@ def run(
     episodes: int = typer.Option(50, help="Episodes per arm, on test seeds from --seed."),
     seed: int = typer.Option(TEST_SEED_START),
     solvers: str = typer.Option("ddpm,ddim,dpmsolver", help="Comma-separated base solvers."),
+    steps: str = typer.Option("", help="Solver steps, e.g. ddim=10 (default: ddpm=100, ddim=16, dpmsolver=16)."),
     out: Path = typer.Option(Path("results/bench"), help="Folder for JSON, episode logs and plots."),
     md: Path | None = typer.Option(None, help="Markdown report (default: BENCHMARKS.md, or OUT/ with --smoke)."),
     workers: int = typer.Option(2, help="Episodes in parallel (processes)."),
+    threads: int | None = typer.Option(None, help="torch threads per worker (default: cores / workers)."),
     smoke: bool = typer.Option(False, help="2 episodes of 24 steps per arm: checks the pipeline, not the numbers."),
     fresh: bool = typer.Option(False, help="Delete earlier episode logs instead of resuming from them."),
 ) -> None:
@@ -274,6 +341,7 @@ def run(
     envs = envs or bundled_envs()
     for env in envs:
         get_task(env)
+    steps_for = parse_steps(steps)
     episodes, smoke_steps = (2, 24) if smoke else (episodes, None)
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     seeds = list(range(seed, seed + episodes))
@@ -281,13 +349,15 @@ def run(
     report = {
         "command": " ".join(
             ["falcon bench", *envs, f"--episodes {episodes}", f"--seed {seed}", f"--solvers {solvers}"]
+            + ([f"--steps {steps}"] if steps else [])
             + [f"--out {shlex.quote(str(out))}", f"--workers {workers}"]
+            + ([f"--threads {threads}"] if threads else [])
             + (["--smoke"] if smoke else [])
         ),
         "date": datetime.date.today().isoformat(),
         "machine": _machine(),
         "torch": torch.__version__,
-        "threads": max(1, (os.cpu_count() or 1) // max(1, workers)),
+        "threads": threads or max(1, (os.cpu_count() or 1) // max(1, workers)),
         "workers": workers,
         "seeds": seeds,
         "smoke": smoke,
@@ -298,7 +368,7 @@ def run(
         for env in envs:
             ckpt = bundled(env)
             policy = load_checked(env, ckpt)
-            log = out / f"bench_{env}.episodes.jsonl"
+            log = out / f"bench_{slug(env)}.episodes.jsonl"
             if fresh and log.exists():
                 log.unlink()
             report["results"][env] = {}
@@ -306,17 +376,22 @@ def run(
                 key = SOLVER_NAMES.get(name.strip().lower())
                 if key is None:
                     raise typer.BadParameter(f"unknown solver {name!r}; use ddpm, ddim, dpmsolver")
-                n = DEFAULT_STEPS[key]
-                res = run_solver(env, ckpt, policy, key, n, seeds, workers, log, smoke_steps, progress)
+                n = steps_for[key]
+                res = run_solver(env, ckpt, policy, key, n, seeds, workers, log, smoke_steps, progress, threads)
                 report["results"][env][key] = res
-            plot = out / f"bench_{env}.png"
+            plot = out / f"bench_{slug(env)}.png"
             plot_env(plot, env, report["results"][env])
             report["plots"][env] = str(plot)
+    report["ablations"] = [json.loads(p.read_text()) for p in sorted(out.glob("ablate_*.json"))]
     (out / "bench.json").write_text(json.dumps(report, indent=1))
-    write_markdown(md, report)
-    if md.parent.resolve() != out.resolve():
-        for plot in report["plots"].values():  # the report links its plots by name, next to it
-            (md.parent / Path(plot).name).write_bytes(Path(plot).read_bytes())
+    if md.parent.resolve() == out.resolve():
+        write_markdown(md, report)
+    else:  # the report's plots go to a folder beside it: benchmarks/ for BENCHMARKS.md
+        assets = md.parent / md.stem.lower()
+        assets.mkdir(parents=True, exist_ok=True)
+        for plot in [*report["plots"].values(), *(a["png"] for a in report["ablations"] if a.get("png"))]:
+            (assets / Path(plot).name).write_bytes(Path(plot).read_bytes())
+        write_markdown(md, report, f"{assets.name}/")
     for env, per_solver in report["results"].items():
         table = Table(title=f"falcon bench {env}, {episodes} episodes per arm")
         for h in HEADER:
@@ -343,7 +418,8 @@ def ablate(
     episodes: int = typer.Option(30, help="Episodes per value, on test seeds from --seed."),
     seed: int = typer.Option(TEST_SEED_START),
     out: Path = typer.Option(Path("results/bench"), help="Folder for the JSON, log and PNG."),
-    workers: int = typer.Option(2),
+    workers: int = typer.Option(2, help="Episodes in parallel (processes)."),
+    threads: int | None = typer.Option(None, help="torch threads per worker (default: cores / workers)."),
     smoke: bool = typer.Option(False, help="2 episodes of 24 steps per value."),
 ) -> None:
     """Score and NFE speedup against one Falcon parameter (the paper's ablations), or adaptive vs fixed starts."""
@@ -374,7 +450,7 @@ def ablate(
     episodes, extra = (2, {"max_steps": 24}) if smoke else (episodes, {})
     seeds = list(range(seed, seed + episodes))
     out.mkdir(parents=True, exist_ok=True)
-    log = out / f"ablate_{env}_{param}.episodes.jsonl"
+    log = out / f"ablate_{slug(env)}_{param}.episodes.jsonl"
     specs = [RunSpec(key, n, None, "plain", extra)]
     for v in vals:
         if param == "selection":
@@ -390,10 +466,27 @@ def ablate(
     modes = get_task(env).modes
     with progress_bar() as progress:
         for spec in specs:
-            eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress)
+            eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress, threads)
             rows.append({"label": spec.label, "spec": spec.__dict__, "summary": summarize(eps, n, modes)})
-    result = {"env": env, "solver": key, "steps": n, "param": param, "seeds": [seeds[0], seeds[-1]], "rows": rows}
-    (out / f"ablate_{env}_{param}.json").write_text(json.dumps(result, indent=1))
+    png = out / f"ablate_{slug(env)}_{param}.png"
+    command = " ".join(
+        ["falcon bench ablate", env, f"--param {param}", f"--values {','.join(vals)}", f"--solver {solver}"]
+        + [f"--episodes {len(seeds)}", f"--seed {seed}", f"--out {shlex.quote(str(out))}", f"--workers {workers}"]
+        + ([f"--threads {threads}"] if threads else [])
+        + ([f"--steps {steps}"] if steps else [])
+        + (["--smoke"] if smoke else [])
+    )
+    result = {
+        "env": env,
+        "solver": key,
+        "steps": n,
+        "param": param,
+        "seeds": [seeds[0], seeds[-1]],
+        "command": command,
+        "png": str(png),
+        "rows": rows,
+    }
+    (out / f"ablate_{slug(env)}_{param}.json").write_text(json.dumps(result, indent=1))
     fig, ax = plt.subplots(figsize=(6, 4))
     arms = rows[1:]
     x = np.arange(len(arms))
@@ -407,7 +500,6 @@ def ablate(
     ax2.set_ylabel("NFE speedup", color="tab:blue")
     ax.set_title(f"{env}, {key}-{n}: ablation of {param} ({len(seeds)} episodes each)", fontsize=9)
     fig.tight_layout()
-    png = out / f"ablate_{env}_{param}.png"
     fig.savefig(png, dpi=110)
     table = Table(title=f"falcon bench ablate {env} --param {param}")
     for h in ("value", "score", "success", "NFE", "NFE speedup"):

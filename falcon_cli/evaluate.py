@@ -117,6 +117,7 @@ def run_episode(job: tuple) -> dict:
         if terminated or truncated:
             break
     wall = time.perf_counter() - t0
+    env.close()  # frees the simulator (robosuite / mujoco) before the worker's next episode
     if frames is not None:
         import imageio.v2 as imageio
 

@@ -44,3 +44,55 @@ def test_ablate_smoke_epsilon_and_selection(tmp_path):
     assert rows[2]["spec"]["warm"] == {"steps": 8, "source": "chain"} and rows[3]["spec"]["warm"]["steps"] == 3
     assert (out / "ablate_pusht_selection.png").stat().st_size > 10_000
     assert rows[3]["summary"]["nfe_mean"] < rows[2]["summary"]["nfe_mean"] < 16  # K/5 restarts lower than K/2
+    result = json.loads((out / "ablate_pusht_selection.json").read_text())
+    assert result["command"].startswith("falcon bench ablate pusht --param selection --values adaptive,K/2,K/5")
+    assert result["png"].endswith("ablate_pusht_selection.png")
+
+
+def test_ablation_tables_go_into_the_benchmark_report():
+    from falcon_cli.bench import ablation_markdown
+
+    def row(label, success, nfe, latency):
+        return {
+            "label": label,
+            "summary": {
+                "success_rate": success,
+                "success_ci95": [success - 0.1, success],
+                "mean_score": success,
+                "nfe_mean": nfe,
+                "speedup": 100 / nfe,
+                "latency_ms_mean": latency,
+            },
+        }
+
+    abl = {
+        "env": "lift",
+        "solver": "ddpm",
+        "steps": 100,
+        "param": "score_stride",
+        "command": "falcon bench ablate lift --param score_stride",
+        "png": "results/bench/ablate_lift_score_stride.png",
+        "rows": [row("plain", 1.0, 100, 200.0), row("score_stride=2", 0.9, 50, 80.0)],
+    }
+    lines = ablation_markdown([abl])
+    assert lines[0] == "## Ablations" and "### lift, ddpm-100: score_stride" in lines
+    assert "![ablation of score_stride](ablate_lift_score_stride.png)" in lines
+    assert "| score_stride=2 | 90% (80%-90%) | 0.900 | 50.0 | 2.00x | 2.50x |" in lines
+    assert ablation_markdown([]) == []
+
+
+def test_steps_option_and_the_papers_figures_at_the_same_steps():
+    import pytest
+    import typer
+
+    from falcon_cli.bench import paper_figure, parse_steps
+
+    assert parse_steps("") == {"ddpm": 100, "ddim": 16, "dpmsolver++": 16}
+    assert parse_steps("ddim=10, dpmsolver=20") == {"ddpm": 100, "ddim": 10, "dpmsolver++": 20}
+    for bad in ("ddim", "ddim=0", "euler=4", "ddim=x"):
+        with pytest.raises(typer.BadParameter):
+            parse_steps(bad)
+    assert paper_figure("square", "ddpm", 100)["speedup"] == 2.70
+    assert paper_figure("metaworld/hammer-v3", "ddim", 10)["speedup"] == 3.25
+    assert paper_figure("metaworld/hammer-v3", "ddim", 16) == {}  # the paper's MetaWorld figures are DDIM-10
+    assert paper_figure("pusht", "ddpm", 100) == {}

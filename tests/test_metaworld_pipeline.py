@@ -74,3 +74,16 @@ def test_eval_all_bundled_tasks_one_table(tmp_path):
         assert (bundled(f"metaworld/{task}") / "config.json").exists()
         report = json.loads((tmp_path / f"mw_{task}.json").read_text())
         assert report["env"] == f"metaworld/{task}" and len(report["runs"]) == 2
+
+
+def test_bench_smoke_on_a_bundled_metaworld_task(tmp_path):
+    from falcon_cli.bench import bundled_envs
+
+    assert {f"metaworld/{t}" for t in METAWORLD_TASKS} <= set(bundled_envs())
+    out = tmp_path / "bench"
+    run_ok(["bench", f"metaworld/{TASK}", "--smoke", "--solvers", "ddim", "--out", str(out), "--workers", "1"])
+    res = json.loads((out / "bench.json").read_text())["results"][f"metaworld/{TASK}"]["ddim"]
+    assert res["plain"]["summary"]["nfe_mean"] == 16.0
+    assert res["equal-NFE"]["summary"]["nfe_mean"] == res["equal_nfe_steps"]
+    assert (out / f"bench_metaworld-{TASK}.episodes.jsonl").exists() and (out / f"bench_metaworld-{TASK}.png").exists()
+    assert f"## metaworld/{TASK}" in (out / "BENCHMARKS.md").read_text()

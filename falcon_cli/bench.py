@@ -255,14 +255,16 @@ def ablation_markdown(ablations: list[dict], assets: str = "") -> list[str]:
         if a.get("command"):
             lines += [f"`{a['command']}`", ""]
         lines += [f"![ablation of {a['param']}]({assets}{Path(a['png']).name})", ""] if a.get("png") else []
-        lines += ["| value | success (95% CI) | score | NFE total | NFE speedup | wall speedup |", "|---" * 6 + "|"]
+        head = "| value | success (95% CI) | score | NFE total | NFE speedup | wall speedup | scoring call ms |"
+        lines += [head, "|---" * 7 + "|"]
         base = a["rows"][0]["summary"]
         for r in a["rows"]:
             s = r["summary"]
             lo, hi = s["success_ci95"]
             lines.append(
                 f"| {r['label']} | {s['success_rate']:.0%} ({lo:.0%}-{hi:.0%}) | {s['mean_score']:.3f} | "
-                f"{s['nfe_mean']:.1f} | {s['speedup']:.2f}x | {base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x |"
+                f"{s['nfe_mean']:.1f} | {s['speedup']:.2f}x | {base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x | "
+                f"{s.get('score_net_ms_mean', 0.0):.1f} |"
             )
         lines.append("")
     return lines

@@ -77,7 +77,7 @@ def test_ablation_tables_go_into_the_benchmark_report():
     lines = ablation_markdown([abl])
     assert lines[0] == "## Ablations" and "### lift, ddpm-100: score_stride" in lines
     assert "![ablation of score_stride](ablate_lift_score_stride.png)" in lines
-    assert "| score_stride=2 | 90% (80%-90%) | 0.900 | 50.0 | 2.00x | 2.50x |" in lines
+    assert "| score_stride=2 | 90% (80%-90%) | 0.900 | 50.0 | 2.00x | 2.50x | 0.0 |" in lines
     assert ablation_markdown([]) == []
 
 

@@ -86,6 +86,15 @@ def bundled_envs() -> list[str]:
     return [env for env in names if (bundled(env) / "config.json").exists()]
 
 
+def _common_options(out: Path, workers: int, threads: int | None, smoke: bool) -> list[str]:
+    """The output and parallelism options, as a recorded command line shows them."""
+    return (
+        [f"--out {shlex.quote(str(out))}", f"--workers {workers}"]
+        + ([f"--threads {threads}"] if threads else [])
+        + (["--smoke"] if smoke else [])
+    )
+
+
 def slug(env: str) -> str:
     """File-name form of an env name (``metaworld/hammer-v3`` -> ``metaworld-hammer-v3``)."""
     return env.replace("/", "-")
@@ -352,9 +361,7 @@ def run(
         "command": " ".join(
             ["falcon bench", *envs, f"--episodes {episodes}", f"--seed {seed}", f"--solvers {solvers}"]
             + ([f"--steps {steps}"] if steps else [])
-            + [f"--out {shlex.quote(str(out))}", f"--workers {workers}"]
-            + ([f"--threads {threads}"] if threads else [])
-            + (["--smoke"] if smoke else [])
+            + _common_options(out, workers, threads, smoke)
         ),
         "date": datetime.date.today().isoformat(),
         "machine": _machine(),
@@ -473,10 +480,9 @@ def ablate(
     png = out / f"ablate_{slug(env)}_{param}.png"
     command = " ".join(
         ["falcon bench ablate", env, f"--param {param}", f"--values {','.join(vals)}", f"--solver {solver}"]
-        + [f"--episodes {len(seeds)}", f"--seed {seed}", f"--out {shlex.quote(str(out))}", f"--workers {workers}"]
-        + ([f"--threads {threads}"] if threads else [])
+        + [f"--episodes {len(seeds)}", f"--seed {seed}"]
         + ([f"--steps {steps}"] if steps else [])
-        + (["--smoke"] if smoke else [])
+        + _common_options(out, workers, threads, smoke)
     )
     result = {
         "env": env,

@@ -108,20 +108,30 @@ class BlockPushOracle:
         return delta.astype(np.float32)
 
 
-def oracle_episode(seed: int, max_steps: int = 350) -> dict:
-    """One oracle episode from reset seed ``seed``: per-step obs and actions, outcome and mode."""
+def oracle_episode(seed: int, max_steps: int = 350, noise: float = 0.0, noise_prob: float = 0.3) -> dict:
+    """One oracle episode from reset seed ``seed``: per-step obs and actions, outcome and mode.
+
+    With ``noise`` > 0 the executed action is perturbed (DART-style, Laskey et al. 2017): on a random
+    ``noise_prob`` of the steps a Gaussian of std ``noise`` metres is added to the delta, while the *recorded* action
+    stays the oracle's clean one. The demos then visit the off-nominal states (a block turned off the push line, an
+    effector beside it) that a learned policy's own small errors lead to, with the oracle's correction as the label.
+    """
     from .blockpush import BlockPushEnv
 
     env = BlockPushEnv()
     obs, info = env.reset(seed=seed)
     oracle = BlockPushOracle()
     oracle.reset(env.rng)
+    perturb = np.random.default_rng([seed, 7])  # its own stream: the env's rng stays as in the clean episode
     observations, actions, rewards = [], [], []
     for _ in range(max_steps):
         observations.append(obs)
         action = oracle.act(obs)
         actions.append(action)
-        obs, reward, terminated, _, info = env.step(action)
+        executed = action
+        if noise > 0 and perturb.random() < noise_prob:
+            executed = (action + perturb.normal(0.0, noise, 2)).astype(np.float32)
+        obs, reward, terminated, _, info = env.step(executed)
         rewards.append(reward)
         if terminated:
             break

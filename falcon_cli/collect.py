@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
+from functools import partial
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -43,12 +45,24 @@ def collect(
     ),
     workers: int = typer.Option(2, help="Parallel processes."),
     keep_failed: bool = typer.Option(False, help="Also keep episodes the expert failed."),
+    noise: float = typer.Option(
+        0.0,
+        help="DART-style perturbation (blockpush): std in metres added to the executed action on --noise-prob of the "
+        "steps; the recorded action stays the expert's, so demos show recoveries from off-nominal states.",
+    ),
+    noise_prob: float = typer.Option(0.3, help="Fraction of steps perturbed when --noise > 0."),
 ) -> None:
     """Collect scripted-expert demos in Diffusion Policy's zarr layout (appendable, seeded, below the test seeds)."""
     env = env_name(env, task_name)
     task = get_task(env, need_expert=True)
+    episode_fn = task.expert_episode
+    if noise > 0:
+        if "noise" not in inspect.signature(episode_fn).parameters:
+            raise typer.BadParameter(f"--noise is not supported by the {env} expert (only blockpush's oracle)")
+        episode_fn = partial(episode_fn, noise=noise, noise_prob=noise_prob)
     out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []
+    attrs: dict = {}
     if out.exists():
         from .dataset import read_episodes
 
@@ -64,7 +78,7 @@ def collect(
         seeds = list(range(start + tried, start + tried + need))
         if seeds[-1] >= TEST_SEED_START:
             raise typer.BadParameter(f"demo seeds would reach the test seeds ({TEST_SEED_START}+); use a lower --seed")
-        results = run_expert(task.expert_episode, seeds, workers, f"{env} expert demos")
+        results = run_expert(episode_fn, seeds, workers, f"{env} expert demos")
         tried += need
         kept += [r for r in results if r["success"] or keep_failed]
         successes = sum(r["success"] for r in results)
@@ -75,12 +89,16 @@ def collect(
         if successes == 0 and not keep_failed:
             raise typer.Exit(code=1)
     kept = kept[:episodes]
-    total = append_episodes(
-        out,
-        kept,
-        task.data_keys,
-        {"env": env, "expert": task.expert_name, "seeds": attrs_seeds + [r["seed"] for r in kept]},
-    )
+    new_attrs = {"env": env, "expert": task.expert_name, "seeds": attrs_seeds + [r["seed"] for r in kept]}
+    if noise > 0:
+        batch = {
+            "seeds": [kept[0]["seed"], kept[-1]["seed"]],
+            "episodes": len(kept),
+            "noise": noise,
+            "prob": noise_prob,
+        }
+        new_attrs["perturbed"] = list(attrs.get("perturbed", [])) + [batch]
+    total = append_episodes(out, kept, task.data_keys, new_attrs)
     console.print(
         f"wrote {len(kept)} episodes ({sum(len(r['action']) for r in kept)} steps) to {out}; {total} episodes in all"
     )

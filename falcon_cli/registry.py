@@ -30,6 +30,7 @@ class Task:
     modes: tuple[str, ...] = ()  # mode labels for the multimodality report
     success_name: str = "success"
     has_expert: bool = True
+    abs_from_data: Callable[[dict], np.ndarray] | None = None  # demo arrays -> absolute actions (for --abs-action)
 
 
 def unique_reward_sum(rewards: list[float]) -> float:
@@ -84,6 +85,7 @@ def _blockpush() -> Task:
         outcome=blockpush_outcome,
         modes=("1-1", "1-2", "2-1", "2-2"),
         success_name="p2",
+        abs_from_data=lambda d: d["obs"][:, 8:10] + d["action"],  # effector target + delta (ENV_FACTS 2.2)
     )
 
 

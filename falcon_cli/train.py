@@ -119,6 +119,11 @@ def train(
     seed: int = typer.Option(0),
     threads: int = typer.Option(0, help="torch threads (0: all cores)."),
     episodes: int = typer.Option(0, help="Use only the first N demos (0: all)."),
+    abs_action: bool = typer.Option(
+        False,
+        help="Learn absolute actions (blockpush: the commanded effector xy = target + delta, as Diffusion Policy's "
+        "*_abs tasks); `falcon eval` then runs the env with abs_action.",
+    ),
     init: Path | None = typer.Option(
         None, help="Continue from this checkpoint of ours (its weights, architecture and normalizer; fresh optimizer)."
     ),
@@ -126,6 +131,8 @@ def train(
     """Train a chunked diffusion policy (DDPM 100 steps, squaredcos_cap_v2, epsilon, clip, EMA)."""
     env = env_name(env, task_name)
     task = get_task(env)
+    if abs_action and task.abs_from_data is None:
+        raise typer.BadParameter(f"--abs-action is not available for {env} (its env takes delta actions only)")
     data = data or Path(f"data/{env}.zarr")
     out = out or Path(f"results/{env}_ckpt")
     if threads:
@@ -137,7 +144,8 @@ def train(
         ends = ends[:episodes]
         arrays = {k: v[: int(ends[-1])] for k, v in arrays.items()}
     obs = torch.from_numpy(task.obs_from_data(arrays).astype(np.float32))
-    act = torch.from_numpy(arrays["action"].astype(np.float32))
+    actions = task.abs_from_data(arrays) if abs_action else arrays["action"]
+    act = torch.from_numpy(actions.astype(np.float32))
     obs_norm, act_norm = LinearNormalizer.fit(obs), LinearNormalizer.fit(act)
     start_policy = None
     if init is not None:
@@ -146,6 +154,8 @@ def train(
         start_policy = load_policy(init)
         if start_policy.config.get("env") != env:
             raise typer.BadParameter(f"--init {init} was trained on {start_policy.config.get('env')!r}, not {env!r}")
+        if bool(start_policy.config.get("abs_action")) != abs_action:
+            raise typer.BadParameter(f"--init {init} and --abs-action disagree on the action space")
         obs_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["obs"])
         act_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["action"])
     nobs, nact = obs_norm.normalize(obs), act_norm.normalize(act)
@@ -159,6 +169,7 @@ def train(
         "horizon": horizon,
         "action_steps": action_steps,
         "action_start": obs_steps - 1,
+        "abs_action": abs_action,
         "model": (
             dict(start_policy.config["model"])
             if start_policy is not None

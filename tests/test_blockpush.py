@@ -111,3 +111,44 @@ def test_collect_blockpush_demos(tmp_path):
     assert result.exit_code == 0, result.output
     data, ends, attrs = read_episodes(out, ("obs", "action"))
     assert len(ends) == 3 and data["obs"].shape == (ends[-1], 16) and attrs["seeds"] == [0, 1, 2]
+
+
+def _target_jumps(ep: dict) -> np.ndarray:
+    """Per step, how far the commanded effector target moved beyond the recorded action (0 if executed as is)."""
+    obs, act = ep["obs"], ep["action"]
+    return np.linalg.norm(obs[1:, 8:10] - (obs[:-1, 8:10] + act[:-1]), axis=1)
+
+
+def test_oracle_perturbation_executes_noise_but_records_clean_actions():
+    from envs.blockpush_oracle import BlockPushOracle
+
+    clean, noisy = oracle_episode(5), oracle_episode(5, noise=0.01, noise_prob=0.3)
+    assert clean["mode"] == noisy["mode"]  # the env's rng (order draw) is untouched by the perturbation stream
+    assert np.mean(_target_jumps(clean) > 1e-4) < 0.02  # only the workspace clip could move it
+    jumps = _target_jumps(noisy) > 1e-4
+    assert 0.2 < jumps.mean() < 0.4  # about noise_prob of the steps were perturbed
+    env = BlockPushEnv()
+    env.reset(seed=5)
+    oracle = BlockPushOracle()
+    oracle.reset(env.rng)
+    replay = np.stack([oracle.act(o) for o in noisy["obs"]])
+    np.testing.assert_allclose(replay, noisy["action"], atol=1e-7)  # labels = the oracle's clean action at each state
+    assert noisy["success"]
+
+
+def test_collect_noise_is_recorded_and_refused_where_unsupported(tmp_path):
+    from typer.testing import CliRunner
+
+    from falcon_cli.dataset import read_episodes
+    from falcon_cli.main import app
+
+    out = tmp_path / "bp.zarr"
+    args = ["collect", "blockpush", "--episodes", "2", "--out", str(out), "--workers", "1", "--noise", "0.01"]
+    result = CliRunner().invoke(app, [*args, "--seed", "10"])
+    assert result.exit_code == 0, result.output
+    _, _, attrs = read_episodes(out, ("obs",))
+    assert attrs["perturbed"] == [{"seeds": [10, 11], "episodes": 2, "noise": 0.01, "prob": 0.3}]
+    result = CliRunner().invoke(
+        app, ["collect", "pusht", "--episodes", "1", "--out", str(tmp_path / "p.zarr"), "--noise", "1"]
+    )
+    assert result.exit_code != 0 and "not supported" in result.output

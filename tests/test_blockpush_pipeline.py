@@ -20,19 +20,41 @@ TINY = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--emb
 
 
 @pytest.fixture(scope="module")
-def ckpt(tmp_path_factory) -> str:
-    """Three oracle demos through `falcon collect`, then a 20-step `falcon train` of a tiny UNet."""
-    tmp = tmp_path_factory.mktemp("bp")
-    data = tmp / "bp.zarr"
+def data(tmp_path_factory) -> str:
+    """Three oracle demos through `falcon collect`."""
+    data = tmp_path_factory.mktemp("bp") / "bp.zarr"
     result = runner.invoke(app, ["collect", "blockpush", "--episodes", "3", "--out", str(data), "--workers", "1"])
     assert result.exit_code == 0, result.output
     arrays, ends, attrs = read_episodes(data, ("obs", "action"))
     assert arrays["obs"].shape == (int(ends[-1]), 16) and arrays["action"].shape == (int(ends[-1]), 2)
     assert len(ends) == 3 and attrs["env"] == "blockpush"
-    out = tmp / "ckpt"
-    result = runner.invoke(app, ["train", "blockpush", "--data", str(data), "--out", str(out), *TINY])
+    return str(data)
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory, data) -> str:
+    """A 20-step `falcon train` of a tiny UNet on the three demos."""
+    out = tmp_path_factory.mktemp("bp") / "ckpt"
+    result = runner.invoke(app, ["train", "blockpush", "--data", data, "--out", str(out), *TINY])
     assert result.exit_code == 0, result.output
     return str(out)
+
+
+def test_abs_action_training_learns_effector_positions_and_evals_in_abs_mode(tmp_path, data):
+    import torch
+
+    out = tmp_path / "abs"
+    _ok(["train", "blockpush", "--data", data, "--out", str(out), "--abs-action", *TINY])
+    policy = load_policy(out)
+    assert policy.config["abs_action"] is True
+    arrays, _, _ = read_episodes(data, ("obs", "action"))
+    target = arrays["obs"][:, 8:10] + arrays["action"]  # the commanded effector xy after each action
+    norm = policy.action_normalizer.normalize(torch.from_numpy(target))
+    assert norm.min() == pytest.approx(-1, abs=1e-3) and norm.max() == pytest.approx(1, abs=1e-3)
+    result = _ok(["eval", "blockpush", "--ckpt", str(out), "--episodes", "1", "--no-falcon", *FAST])
+    assert "p2" in result.output
+    refused = runner.invoke(app, ["train", "pusht", "--data", data, "--out", str(tmp_path / "p"), "--abs-action"])
+    assert refused.exit_code != 0 and "not available" in " ".join(refused.output.split())
 
 
 def test_eval_compare_reports_modes_and_jsd(tmp_path, ckpt):

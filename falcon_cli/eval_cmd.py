@@ -138,6 +138,9 @@ def _options(
     score_stride: int | None = typer.Option(
         None, help="Score every s-th buffered noise level (cheaper scoring call; 1 = all, the paper's)."
     ),
+    action_steps: int | None = typer.Option(
+        None, help="T_a: actions executed per chunk (default: the checkpoint's; fewer = more closed-loop)."
+    ),
     episodes: int = typer.Option(50, help="Episodes, on consecutive seeds from --seed."),
     seed: int = typer.Option(TEST_SEED_START, help="First test seed."),
     compare: bool = typer.Option(False, help="Run plain and Falcon on the same seeds, side by side."),
@@ -165,6 +168,7 @@ def run_eval(
     kappa: float | None,
     shift: bool | None,
     score_stride: int | None,
+    action_steps: int | None,
     episodes: int,
     seed: int,
     compare: bool,
@@ -205,11 +209,20 @@ def run_eval(
             "score_stride": score_stride,
         },
     )
+    extra = {}
+    if action_steps is not None:
+        from wrappers import FalconInputError, PolicySpec
+
+        try:
+            PolicySpec.of(policy, action_steps)
+        except FalconInputError as e:
+            raise typer.BadParameter(f"--action-steps {action_steps}: {e}") from None
+        extra["action_steps"] = action_steps
     arms = []
     if compare or not falcon:
-        arms.append(RunSpec(key, n, None, f"{key}-{n}"))
+        arms.append(RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra)))
     if compare or falcon:
-        arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon"))
+        arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
     seeds = list(range(seed, seed + episodes))
     log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{env}.episodes.jsonl")
     log.parent.mkdir(parents=True, exist_ok=True)
@@ -227,6 +240,8 @@ def run_eval(
             runs.append({"solver": key, "steps": n, "falcon": spec.falcon, "summary": summary, "episodes": eps})
     compared = compare_modes(runs[0]["episodes"], runs[1]["episodes"], task.modes) if task.modes and compare else None
     show(env, ckpt, rows, compared)
+    if action_steps is not None:
+        console.print(f"T_a = {action_steps} actions per chunk (the checkpoint's: {policy.action_steps})")
     if falcon and params:
         console.print(f"Falcon parameters: {params}")
     if json_path:
@@ -237,6 +252,7 @@ def run_eval(
                     "env": env,
                     "checkpoint": str(ckpt),
                     "seeds": [seed, seed + episodes - 1],
+                    "action_steps": action_steps or policy.action_steps,
                     "runs": runs,
                     **({"modes_plain_vs_falcon": compared} if compared else {}),
                 }

@@ -42,7 +42,7 @@ class RunSpec:
     steps: int | None
     falcon: dict | None
     label: str = ""
-    extra: dict = field(default_factory=dict)  # reset_to_state, env_kwargs, max_steps
+    extra: dict = field(default_factory=dict)  # reset_to_state, env_kwargs, max_steps, action_steps
     warm: dict | None = None  # a WarmStartConfig as a dict: the warm-start baseline
 
     @property
@@ -94,7 +94,10 @@ def run_episode(job: tuple) -> dict:
     policy = _load(ckpt)
     falcon = FalconConfig(**spec.falcon) if spec.falcon else None
     warm = WarmStartConfig(**spec.warm) if spec.warm else None
-    agent = FalconActionChunkWrapper(policy, spec.solver, spec.steps, falcon=falcon, seed=seed, warm_start=warm)
+    agent = FalconActionChunkWrapper(
+        policy, spec.solver, spec.steps, falcon=falcon, seed=seed, warm_start=warm,
+        action_steps=spec.extra.get("action_steps"),
+    )  # fmt: skip
     env_kwargs = {**task.env_kwargs, **spec.extra.get("env_kwargs", {})}
     if policy.config.get("abs_action"):
         env_kwargs["abs_action"] = True  # Diffusion Policy's *_abs checkpoints command absolute positions

@@ -92,3 +92,17 @@ def test_pusht_checkpoint_is_refused_by_blockpush_eval(ckpt):
     assert load_policy(ckpt).config["env"] == "blockpush"
     result = runner.invoke(app, ["eval", "blockpush", "--ckpt", str(bundled("pusht")), "--episodes", "1", *FAST])
     assert result.exit_code == 2 and "made for env 'pusht'" in " ".join(result.output.split())
+
+
+def test_eval_action_steps_override_decides_every_t_a_steps(tmp_path, ckpt):
+    out = tmp_path / "eval.json"
+    _ok(["eval", "blockpush", "--ckpt", ckpt, "--episodes", "1", "--action-steps", "3", "--json", str(out), *FAST])
+    report = json.loads(out.read_text())
+    assert report["action_steps"] == 3 and load_policy(ckpt).action_steps == 8
+    (episode,) = report["runs"][0]["episodes"]
+    steps = [d["step"] for d in episode["decisions"]]
+    assert steps == list(range(0, episode["steps"], 3))
+    refused = runner.invoke(
+        app, ["eval", "blockpush", "--ckpt", ckpt, "--episodes", "1", "--action-steps", "16", *FAST]
+    )
+    assert refused.exit_code == 2 and "--action-steps 16" in " ".join(refused.output.split())

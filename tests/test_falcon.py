@@ -195,6 +195,22 @@ def test_executed_slice_reference_alignment_and_reset():
     assert last["step"] == 0 and last["nfe"] == 16 and last["source_step"] is None
 
 
+def test_action_steps_override_decides_every_t_a_steps_and_keeps_alignment():
+    policy = GaussianChunkPolicy(sd_offset=1e-4, sd_iid=1e-4)
+    stream = smooth_stream(40, v=0.01)
+    agent = FalconActionChunkWrapper(
+        policy, "ddim", 16, falcon=FalconConfig(delta=0.0, k_min=0), seed=0, action_steps=3
+    )
+    acts = np.stack([agent.act(o) for o in stream])
+    assert [d["step"] for d in agent.decision_stats] == list(range(0, 40, 3))
+    assert np.abs(acts[:, 0] - np.array(stream)[:, 0]).max() < 2e-3
+    assert all(d["min_distance"] < 2e-3 for d in agent.decision_stats[1:])  # the longer tail still lines up
+    assert agent._envs[0].reference.shape == (policy.horizon - 3, policy.action_dim)
+    assert policy.action_steps != 3  # the policy itself is untouched
+    with pytest.raises(FalconInputError, match="executed slice"):
+        FalconActionChunkWrapper(policy, "ddim", 16, action_steps=policy.horizon)
+
+
 def test_decision_stats_fields():
     policy = GaussianChunkPolicy()
     agent = FalconActionChunkWrapper(policy, "ddpm", 100, falcon=FALCON, seed=0)

@@ -54,6 +54,7 @@ class FalconActionChunkWrapper:
     latent buffer. A decision runs every T_a steps. ``act`` takes one observation [D_o] or a batch
     [N, D_o] from a vector env (separate state per env, one batched network call per solver step for
     the envs that decide together). Falcon off, or ``delta=1``, samples exactly as the plain solver.
+    ``action_steps`` overrides the policy's T_a (execute fewer actions per chunk: more closed-loop).
 
     Example::
 
@@ -80,9 +81,10 @@ class FalconActionChunkWrapper:
         device: str | torch.device = "cpu",
         solver_options: dict | None = None,
         warm_start: WarmStartConfig | None = None,
+        action_steps: int | None = None,
     ) -> None:
         self.policy = policy
-        self.spec = PolicySpec.of(policy)
+        self.spec = PolicySpec.of(policy, action_steps)
         if isinstance(solver, Solver):
             self.solver = solver
         else:

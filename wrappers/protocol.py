@@ -87,14 +87,18 @@ class PolicySpec:
     scheduler_config: dict[str, Any]
 
     @classmethod
-    def of(cls, policy: Any) -> PolicySpec:
-        """Read and validate the protocol attributes of ``policy``; raise one clear error if any is wrong."""
+    def of(cls, policy: Any, action_steps: int | None = None) -> PolicySpec:
+        """Read and validate the protocol attributes of ``policy``; raise one clear error if any is wrong.
+
+        ``action_steps`` overrides the policy's T_a (a deployment choice: the network is the same).
+        """
         required = ["obs_steps", "horizon", "action_steps", "obs_dim", "action_dim", "alphas_cumprod"]
         required += ["normalize_obs", "unnormalize_action", "predict_noise"]
         missing = [name for name in required if not hasattr(policy, name)]
         if missing:
             raise FalconInputError(f"policy {type(policy).__name__} lacks protocol attribute(s): {missing}")
-        obs_steps, horizon, action_steps = int(policy.obs_steps), int(policy.horizon), int(policy.action_steps)
+        obs_steps, horizon = int(policy.obs_steps), int(policy.horizon)
+        action_steps = int(policy.action_steps if action_steps is None else action_steps)
         action_start = int(getattr(policy, "action_start", obs_steps - 1))
         action_dim = int(policy.action_dim)
         latent_dim = int(getattr(policy, "latent_dim", action_dim))

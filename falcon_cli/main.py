@@ -73,14 +73,24 @@ def convert(
     src: Path = typer.Argument(..., help="A Diffusion Policy .ckpt (or one of our checkpoints)."),
     dst: Path = typer.Argument(..., help="Directory to write config.json + model.safetensors to."),
     half: bool = typer.Option(False, help="Store the weights as float16 (half the size; computed in float32)."),
+    action_steps: int | None = typer.Option(
+        None, help="Record this T_a (actions executed per chunk) as the checkpoint's default; the network is unchanged."
+    ),
 ) -> None:
     """Convert a checkpoint to our safetensors + JSON format (read without running pickled code)."""
     import torch
 
     from checkpoints import load_policy, save_policy
+    from wrappers import FalconInputError, PolicySpec
 
     policy = load_policy(src)
     config = {k: v for k, v in policy.config.items() if k != "format"}
+    if action_steps is not None:
+        try:
+            PolicySpec.of(policy, action_steps)
+        except FalconInputError as e:
+            raise typer.BadParameter(f"--action-steps {action_steps}: {e}") from None
+        config["action_steps"] = action_steps
     save_policy(dst, config, policy.net, torch.float16 if half else torch.float32)
     console.print(
         f"wrote {dst} (env {policy.config.get('env')!r}, obs_dim {policy.obs_dim}, "

@@ -106,3 +106,13 @@ def test_eval_action_steps_override_decides_every_t_a_steps(tmp_path, ckpt):
         app, ["eval", "blockpush", "--ckpt", ckpt, "--episodes", "1", "--action-steps", "16", *FAST]
     )
     assert refused.exit_code == 2 and "--action-steps 16" in " ".join(refused.output.split())
+
+
+def test_convert_records_a_default_action_steps(tmp_path, ckpt):
+    out = tmp_path / "converted"
+    _ok(["convert", ckpt, str(out), "--action-steps", "2", "--half"])
+    policy, original = load_policy(out), load_policy(ckpt)
+    assert policy.action_steps == 2 and original.action_steps == 8
+    assert policy.horizon == original.horizon and policy.config["env"] == "blockpush"
+    refused = runner.invoke(app, ["convert", ckpt, str(tmp_path / "bad"), "--action-steps", "0"])
+    assert refused.exit_code == 2 and not (tmp_path / "bad").exists()

@@ -23,6 +23,19 @@ run() {  # name, then falcon eval options
 F="--epsilon 0.05 --delta 0.1 --kappa 1"
 R="--delta 0.1 --kappa 1 --k-min 10"
 case "$ENV" in
+blockpush)  # the bundled one was tuned with N=20 (T_a 2: short decisions, so the DDPM arms are long)
+  run ddpm_plain --solver ddpm --no-falcon
+  run ddpm_literal --solver ddpm $F --k-min 10 --no-shift
+  run ddpm_shift --solver ddpm $F --k-min 10 --shift
+  run ddpm_shift_k30 --solver ddpm $F --k-min 30 --shift
+  run ddim_plain --solver ddim --no-falcon
+  run ddim_literal --solver ddim $F --k-min 10 --no-shift
+  run ddim_shift_k10 --solver ddim $F --k-min 10 --shift
+  run ddim_shift_k30 --solver ddim $F --k-min 30 --shift
+  run dpm_plain --solver dpmsolver --no-falcon
+  run dpm_shift_k10 --solver dpmsolver $F --k-min 10 --shift
+  run dpm_shift_k30 --solver dpmsolver $F --k-min 30 --shift
+  ;;
 lift|can|square)  # most informative first: stop early when time is short, rerun to continue
   run ddpm_plain --solver ddpm --no-falcon
   run ddpm_eps0.1 --solver ddpm --epsilon 0.1 $R --no-shift

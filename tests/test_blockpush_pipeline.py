@@ -116,3 +116,22 @@ def test_convert_records_a_default_action_steps(tmp_path, ckpt):
     assert policy.horizon == original.horizon and policy.config["env"] == "blockpush"
     refused = runner.invoke(app, ["convert", ckpt, str(tmp_path / "bad"), "--action-steps", "0"])
     assert refused.exit_code == 2 and not (tmp_path / "bad").exists()
+
+
+def test_bundled_checkpoint_is_small_abs_action_and_runs_compare(tmp_path):
+    """The shipped BlockPush policy: absolute actions, T_a 2, its Falcon defaults; a 1-episode smoke eval --compare."""
+    path = bundled("blockpush")
+    assert (path / "model.safetensors").stat().st_size <= 10 * 2**20
+    policy = load_policy(path)
+    assert policy.config["env"] == "blockpush" and policy.config["abs_action"] is True
+    assert (policy.obs_dim, policy.action_dim, policy.horizon, policy.action_steps) == (16, 2, 16, 2)
+    assert set(policy.recommended_falcon()) == {"ddpm", "ddim", "dpmsolver++"}
+    assert policy.config["data"]["episodes"] == 2000
+    out = tmp_path / "eval.json"
+    _ok(["eval", "blockpush", "--episodes", "1", "--compare", "--json", str(out), *FAST])
+    plain, falcon = json.loads(out.read_text())["runs"]
+    assert plain["summary"]["nfe_mean"] == 8.0 and falcon["falcon"] is not None
+    for run in (plain, falcon):
+        (ep,) = run["episodes"]
+        assert [d["step"] for d in ep["decisions"]] == list(range(0, ep["steps"], 2))
+        assert ep["score"] in (0.0, 0.49, 0.51, 1.0) and ep["steps"] <= 350

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# The bundled BlockPush checkpoint, end to end (about 2.5 h of training on the 2-core CPU box):
+# 1000 oracle demos + 1000 DART-perturbed ones, a 1.1M-parameter UNet on absolute actions trained in four stages
+# (each continues the last with a fresh optimizer and a lower learning rate: the chain it was made by), then the
+# fp16 copy in checkpoints/blockpush with T_a = TA executed actions per chunk (chosen on validation seeds).
+# Usage: bash scripts/blockpush.sh   Steps already done are kept. Env: THREADS (training, default 2), TA (default 2).
+# The stages stop at their --minutes budgets, so a rerun on another machine stops at other step counts.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+THREADS=${THREADS:-2}
+TA=${TA:-2}
+F=.venv/bin/falcon
+DATA=data/blockpush.zarr
+if [ ! -d "$DATA" ]; then
+  $F collect blockpush --episodes 1000 --out "$DATA"
+  $F collect blockpush --episodes 1000 --seed 2000 --noise 0.01 --out "$DATA"  # appends, records the noise
+fi
+stage() {  # out, init ('' for none), steps, minutes, lr
+  local out=$1 init=$2 steps=$3 minutes=$4 lr=$5
+  [ -f "$out/train_summary.json" ] && return 0
+  $F train blockpush --data "$DATA" --out "$out" --abs-action --down-dims 32,64,128 --embed-dim 32 \
+    $([ -n "$init" ] && echo --init "$init") --steps "$steps" --minutes "$minutes" --lr "$lr" --threads "$THREADS"
+}
+stage results/bp_abs "" 14000 28 5e-4
+stage results/bp_abs2 results/bp_abs 10000 19 2e-4
+stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4
+stage results/bp_abs4 results/bp_abs3 42000 85 1.5e-4
+$F convert results/bp_abs4 checkpoints/blockpush --half --action-steps "$TA"
+# One training log for the chain: the stage, the step and seconds counted from the first stage's start.
+.venv/bin/python - <<'PY'
+import csv
+rows, step0, sec0 = [], 0, 0.0
+for i, run in enumerate(["bp_abs", "bp_abs2", "bp_abs3", "bp_abs4"], 1):
+    with open(f"results/{run}/train_log.csv") as f:
+        part = list(csv.DictReader(f))
+    for r in part:
+        rows.append([i, int(r["step"]) + step0, r["loss"], r["lr"], round(float(r["elapsed_s"]) + sec0, 1)])
+    step0, sec0 = rows[-1][1], rows[-1][4]
+with open("checkpoints/blockpush/train_log.csv", "w", newline="") as f:
+    csv.writer(f).writerows([["stage", "step", "loss", "lr", "elapsed_s"], *rows])
+print(f"checkpoints/blockpush/train_log.csv: {len(rows)} rows, {step0} steps, {sec0 / 60:.0f} min")
+PY

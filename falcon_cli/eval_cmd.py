@@ -124,6 +124,17 @@ def compare_modes(plain: list[dict], falcon: list[dict], labels: tuple[str, ...]
     return {"jsd_bits": jsd, "jsd_ci95": list(ci), "permutation_p": permutation_p(a, b, labels)}
 
 
+def check_action_steps(policy, action_steps: int) -> int:
+    """``action_steps`` if the policy's horizon can execute that many per chunk, else a clear --action-steps error."""
+    from wrappers import FalconInputError, PolicySpec
+
+    try:
+        PolicySpec.of(policy, action_steps)
+    except FalconInputError as e:
+        raise typer.BadParameter(f"--action-steps {action_steps}: {e}") from None
+    return action_steps
+
+
 def _options(
     ckpt: Path | None = typer.Option(None, help="Checkpoint (default: the bundled one)."),
     solver: str = typer.Option("ddpm", help="ddpm | ddim | dpmsolver"),
@@ -209,15 +220,7 @@ def run_eval(
             "score_stride": score_stride,
         },
     )
-    extra = {}
-    if action_steps is not None:
-        from wrappers import FalconInputError, PolicySpec
-
-        try:
-            PolicySpec.of(policy, action_steps)
-        except FalconInputError as e:
-            raise typer.BadParameter(f"--action-steps {action_steps}: {e}") from None
-        extra["action_steps"] = action_steps
+    extra = {} if action_steps is None else {"action_steps": check_action_steps(policy, action_steps)}
     arms = []
     if compare or not falcon:
         arms.append(RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra)))

@@ -81,16 +81,13 @@ def convert(
     import torch
 
     from checkpoints import load_policy, save_policy
-    from wrappers import FalconInputError, PolicySpec
+
+    from .eval_cmd import check_action_steps
 
     policy = load_policy(src)
     config = {k: v for k, v in policy.config.items() if k != "format"}
     if action_steps is not None:
-        try:
-            PolicySpec.of(policy, action_steps)
-        except FalconInputError as e:
-            raise typer.BadParameter(f"--action-steps {action_steps}: {e}") from None
-        config["action_steps"] = action_steps
+        config["action_steps"] = check_action_steps(policy, action_steps)
     save_policy(dst, config, policy.net, torch.float16 if half else torch.float32)
     console.print(
         f"wrote {dst} (env {policy.config.get('env')!r}, obs_dim {policy.obs_dim}, "

@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 THREADS=${THREADS:-2}
 TA=${TA:-2}
 F=.venv/bin/falcon
-DATA=data/blockpush.zarr
+DATA=data/blockpush_dart.zarr  # clean + perturbed demos (falcon collect defaults to data/blockpush.zarr)
 if [ ! -d "$DATA" ]; then
   $F collect blockpush --episodes 1000 --out "$DATA"
   $F collect blockpush --episodes 1000 --seed 2000 --noise 0.01 --out "$DATA"  # appends, records the noise
@@ -18,14 +18,21 @@ fi
 stage() {  # out, init ('' for none), steps, minutes, lr
   local out=$1 init=$2 steps=$3 minutes=$4 lr=$5
   [ -f "$out/train_summary.json" ] && return 0
-  $F train blockpush --data "$DATA" --out "$out" --abs-action --down-dims 32,64,128 --embed-dim 32 \
-    $([ -n "$init" ] && echo --init "$init") --steps "$steps" --minutes "$minutes" --lr "$lr" --threads "$THREADS"
+  local start="--down-dims 32,64,128 --embed-dim 32"  # the first stage's architecture; --init carries it on
+  [ -n "$init" ] && start="--init $init"
+  $F train blockpush --data "$DATA" --out "$out" --abs-action $start \
+    --steps "$steps" --minutes "$minutes" --lr "$lr" --threads "$THREADS"
 }
 stage results/bp_abs "" 14000 28 5e-4
 stage results/bp_abs2 results/bp_abs 10000 19 2e-4
 stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4
 stage results/bp_abs4 results/bp_abs3 42000 85 1.5e-4
 $F convert results/bp_abs4 checkpoints/blockpush --half --action-steps "$TA"
+# The recommended Falcon parameters, as chosen on validation seeds (bash scripts/tune.sh blockpush, N=20).
+common="epsilon=0.05 delta=0.1 buffer_size=50 kappa=1 shift=true"
+.venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddpm $common k_min=10
+.venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddim $common k_min=30
+.venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush dpmsolver++ $common k_min=30
 # One training log for the chain: the stage, the step and seconds counted from the first stage's start.
 .venv/bin/python - <<'PY'
 import csv

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The bundled BlockPush checkpoint, end to end (about 2.5 h of training on the 2-core CPU box):
-# 1000 oracle demos + 1000 DART-perturbed ones, a 1.1M-parameter UNet on absolute actions trained in four stages
+# The bundled BlockPush checkpoint, end to end (about 4 h of training on the 2-core CPU box):
+# 1000 oracle demos + 1000 DART-perturbed ones, a 1.1M-parameter UNet on absolute actions trained in five stages
 # (each continues the last with a fresh optimizer and a lower learning rate: the chain it was made by), then the
 # fp16 copy in checkpoints/blockpush with T_a = TA executed actions per chunk (chosen on validation seeds).
 # Usage: bash scripts/blockpush.sh   Steps already done are kept. Env: THREADS (training, default 2), TA (default 2).
@@ -27,7 +27,8 @@ stage results/bp_abs "" 14000 28 5e-4
 stage results/bp_abs2 results/bp_abs 10000 19 2e-4
 stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4
 stage results/bp_abs4 results/bp_abs3 42000 85 1.5e-4
-$F convert results/bp_abs4 checkpoints/blockpush --half --action-steps "$TA"
+stage results/bp_abs5 results/bp_abs4 41000 92 1e-4
+$F convert results/bp_abs5 checkpoints/blockpush --half --action-steps "$TA"
 # The recommended Falcon parameters, as chosen on validation seeds (bash scripts/tune.sh blockpush, N=20).
 common="epsilon=0.05 delta=0.1 buffer_size=50 kappa=1 shift=true"
 .venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddpm $common k_min=10
@@ -37,7 +38,7 @@ common="epsilon=0.05 delta=0.1 buffer_size=50 kappa=1 shift=true"
 .venv/bin/python - <<'PY'
 import csv
 rows, step0, sec0 = [], 0, 0.0
-for i, run in enumerate(["bp_abs", "bp_abs2", "bp_abs3", "bp_abs4"], 1):
+for i, run in enumerate(["bp_abs", "bp_abs2", "bp_abs3", "bp_abs4", "bp_abs5"], 1):
     with open(f"results/{run}/train_log.csv") as f:
         part = list(csv.DictReader(f))
     for r in part:

@@ -15,8 +15,10 @@ if [ ! -d "$DATA" ]; then
   $F collect blockpush --episodes 1000 --out "$DATA"
   $F collect blockpush --episodes 1000 --seed 2000 --noise 0.01 --out "$DATA"  # appends, records the noise
 fi
+STAGES=()  # the stages' output directories, in order (the combined training log below reads them)
 stage() {  # out, init ('' for none), steps, minutes, lr
   local out=$1 init=$2 steps=$3 minutes=$4 lr=$5
+  STAGES+=("$out")
   [ -f "$out/train_summary.json" ] && return 0
   local start="--down-dims 32,64,128 --embed-dim 32"  # the first stage's architecture; --init carries it on
   [ -n "$init" ] && start="--init $init"
@@ -28,18 +30,19 @@ stage results/bp_abs2 results/bp_abs 10000 19 2e-4
 stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4
 stage results/bp_abs4 results/bp_abs3 42000 85 1.5e-4
 stage results/bp_abs5 results/bp_abs4 41000 92 1e-4
-$F convert results/bp_abs5 checkpoints/blockpush --half --action-steps "$TA"
+$F convert "${STAGES[-1]}" checkpoints/blockpush --half --action-steps "$TA"
 # The recommended Falcon parameters, as chosen on validation seeds (bash scripts/tune.sh blockpush, N=20).
 common="epsilon=0.05 delta=0.1 buffer_size=50 kappa=1 shift=true"
 .venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddpm $common k_min=10
 .venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddim $common k_min=30
 .venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush dpmsolver++ $common k_min=30
 # One training log for the chain: the stage, the step and seconds counted from the first stage's start.
-.venv/bin/python - <<'PY'
+.venv/bin/python - "${STAGES[@]}" <<'PY'
 import csv
+import sys
 rows, step0, sec0 = [], 0, 0.0
-for i, run in enumerate(["bp_abs", "bp_abs2", "bp_abs3", "bp_abs4", "bp_abs5"], 1):
-    with open(f"results/{run}/train_log.csv") as f:
+for i, run in enumerate(sys.argv[1:], 1):
+    with open(f"{run}/train_log.csv") as f:
         part = list(csv.DictReader(f))
     for r in part:
         rows.append([i, int(r["step"]) + step0, r["loss"], r["lr"], round(float(r["elapsed_s"]) + sec0, 1)])

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .policy import CheckpointError, UnetPolicy, load_our_policy, save_policy
+from .policy import CheckpointError, DiffusionPolicy, load_our_policy, save_policy
 
 BUNDLED = Path(__file__).parent
 
 
-def load_policy(path: str | Path) -> UnetPolicy:
+def load_policy(path: str | Path) -> DiffusionPolicy:
     """Load a checkpoint as a policy following the Falcon protocol, detecting the format: our directory
     (``config.json`` + ``model.safetensors``) or an original Diffusion Policy ``.ckpt`` (read without unpickling
     anything but tensors and config containers).
@@ -34,4 +34,4 @@ def bundled(env: str) -> Path:
     return BUNDLED / env
 
 
-__all__ = ["CheckpointError", "UnetPolicy", "bundled", "load_policy", "save_policy"]
+__all__ = ["CheckpointError", "DiffusionPolicy", "bundled", "load_policy", "save_policy"]

@@ -20,7 +20,7 @@ from typing import Any
 
 import torch
 
-from .policy import CheckpointError, UnetPolicy, build_net
+from .policy import CheckpointError, DiffusionPolicy, build_net
 
 _OMEGACONF = {
     ("omegaconf.dictconfig", "DictConfig"),
@@ -137,17 +137,19 @@ def read_dp_checkpoint(path: str | Path) -> dict:
     return {"cfg": to_plain(payload["cfg"]), "state_dicts": payload["state_dicts"], "pickles": pickles}
 
 
-TASK_ENVS = {
-    "pusht_lowdim": "pusht",
-    "blockpush_lowdim_seed": "blockpush",
-    "blockpush_lowdim_seed_abs": "blockpush",
-    "lift_lowdim": "lift",
-    "can_lowdim": "can",
-    "square_lowdim": "square",
-    "transport_lowdim": "transport",
-    "tool_hang_lowdim": "tool_hang",
-}
-OBS_TYPES = {"pusht": "keypoints"}
+def dp_task_env(task: str | None) -> tuple[str | None, str]:
+    """Our env name and observation type for a Diffusion Policy task name (each env's spec lists its DP tasks);
+    ``(None, "state")`` for a task we have no env for.
+
+    >>> dp_task_env("blockpush_lowdim_seed_abs"), dp_task_env("pusht_lowdim")
+    (('blockpush', 'state'), ('pusht', 'keypoints'))
+    """
+    from envs import task_specs
+
+    for spec in task_specs().values():
+        if task in spec.dp_tasks:
+            return spec.name, spec.obs_type
+    return None, "state"
 
 
 def dp_config(cfg: dict) -> dict:
@@ -170,12 +172,12 @@ def dp_config(cfg: dict) -> dict:
         raise CheckpointError(f"variance_type {sched.get('variance_type')!r} is not supported (fixed_small only)")
     model = pol["model"]
     task = cfg.get("task_name") or cfg.get("task", {}).get("name")
-    env = TASK_ENVS.get(task)
+    env, obs_type = dp_task_env(task)
     n_obs = int(pol["n_obs_steps"])
     return {
         "env": env,
         "task": task,
-        "obs_type": OBS_TYPES.get(env, "state"),
+        "obs_type": obs_type,
         "obs_dim": int(pol["obs_dim"]),
         "action_dim": int(pol["action_dim"]),
         "abs_action": bool(str(task).endswith("_abs") or cfg.get("task", {}).get("abs_action", False)),
@@ -207,7 +209,7 @@ def dp_config(cfg: dict) -> dict:
     }
 
 
-def load_dp_policy(path: str | Path) -> UnetPolicy:
+def load_dp_policy(path: str | Path) -> DiffusionPolicy:
     """A Diffusion Policy low-dim checkpoint as a protocol policy (EMA weights when ``training.use_ema``)."""
     raw = read_dp_checkpoint(path)
     cfg = raw["cfg"]
@@ -235,4 +237,4 @@ def load_dp_policy(path: str | Path) -> UnetPolicy:
         raise CheckpointError(
             f"{path}: UNet weights do not match the cfg: missing {missing[:3]}, unexpected {unexpected[:3]}"
         )
-    return UnetPolicy(config, net)
+    return DiffusionPolicy(config, net)

@@ -54,7 +54,7 @@ class LinearNormalizer:
         return cls(torch.tensor(d["scale"]), torch.tensor(d["offset"]))
 
 
-class UnetPolicy:
+class DiffusionPolicy:
     """A Diffusion-Policy-style chunked policy following the Falcon policy protocol: a ConditionalUnet1D (global
     obs conditioning) or a TransformerForDiffusion (one token per obs step), as its config says.
 
@@ -66,7 +66,7 @@ class UnetPolicy:
         (20, 16, 8)
     """
 
-    def __init__(self, config: dict, net: ConditionalUnet1D | None = None) -> None:
+    def __init__(self, config: dict, net: torch.nn.Module | None = None) -> None:
         self.config = config
         self.obs_steps = int(config["obs_steps"])
         self.horizon = int(config["horizon"])
@@ -102,6 +102,42 @@ class UnetPolicy:
 
     def predict_noise(self, obs: torch.Tensor, latents: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:
         return self.net(latents, timesteps, net_cond(self.config, obs))
+
+    def compute_loss(
+        self, obs: torch.Tensor, actions: torch.Tensor, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """The DDPM training objective (epsilon prediction) on a batch of demo windows.
+
+        Samples a timestep ``t`` uniformly in ``[0, K)`` and Gaussian noise ``eps`` per window, noises the actions
+        with this policy's schedule, ``x_t = sqrt(a_t) x_0 + sqrt(1 - a_t) eps`` (``a = alphas_cumprod``), and
+        returns the mean squared error between the net's prediction from ``(x_t, t, obs)`` and ``eps``. The net is
+        used in whatever mode it is in (call ``policy.net.train()`` for dropout); gradients flow.
+
+        Args:
+            obs: normalized observation windows [B, T_o, D_o].
+            actions: normalized action windows [B, T_p, D_a], the clean samples ``x_0``.
+            generator: the random generator to draw ``t`` and the noise from (in that order); the global one
+                when None.
+
+        Returns:
+            The scalar loss.
+
+        Example::
+
+            >>> from checkpoints import load_policy
+            >>> policy = load_policy("checkpoints/pusht")
+            >>> obs = torch.zeros(4, policy.obs_steps, policy.obs_dim)
+            >>> actions = torch.zeros(4, policy.horizon, policy.action_dim)
+            >>> loss = policy.compute_loss(obs, actions, generator=torch.Generator().manual_seed(0))
+            >>> loss.shape, bool(loss > 0)
+            (torch.Size([]), True)
+        """
+        alphas_cumprod = self.alphas_cumprod.to(actions.device)
+        t = torch.randint(0, len(alphas_cumprod), (actions.shape[0],), generator=generator, device=actions.device)
+        noise = torch.randn_like(actions, generator=generator)
+        a = alphas_cumprod[t][:, None, None]
+        noisy = a.sqrt() * actions + (1 - a).sqrt() * noise
+        return torch.nn.functional.mse_loss(self.net(noisy, t, net_cond(self.config, obs)), noise)
 
     def recommended_falcon(self) -> dict[str, Any] | None:
         """The Falcon parameters this checkpoint's model card recommends (per solver), if any."""
@@ -156,7 +192,7 @@ def save_policy(path: str | Path, config: dict, net: torch.nn.Module, dtype: tor
     return path
 
 
-def load_our_policy(path: str | Path) -> UnetPolicy:
+def load_our_policy(path: str | Path) -> DiffusionPolicy:
     """Load our safetensors + JSON checkpoint directory (or its ``config.json`` / ``model.safetensors``)."""
     path = Path(path)
     if path.is_file():
@@ -180,4 +216,4 @@ def load_our_policy(path: str | Path) -> UnetPolicy:
         raise CheckpointError(
             f"{weights} does not match its config: missing {missing[:3]}, unexpected {unexpected[:3]}"
         )
-    return UnetPolicy(config, net)
+    return DiffusionPolicy(config, net)

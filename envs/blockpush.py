@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-import pymunk
 from gymnasium import spaces
+
+from .task_spec import TaskSpec
 
 MM = 1000.0  # pymunk works in millimetres (its collision slop is 0.1 units); the interface is in metres
 X_RANGE, Y_RANGE = (0.15, 0.70), (-0.50, 0.50)
@@ -29,6 +30,8 @@ class BlockPushSim:
     """The pymunk world: two dynamic blocks and a kinematic disc effector that reaches its target each step."""
 
     def __init__(self) -> None:
+        import pymunk  # the ``pusht`` extra; imported when a world is made, not with ``envs``
+
         self.space = pymunk.Space()
         self.space.gravity = (0, 0)
         self.space.damping = 0.0
@@ -240,3 +243,62 @@ class BlockPushEnv(gym.Env):
         e = np.round(px(self.sim.effector_xy)).astype(int)
         cv2.circle(img, (int(e[0]), int(e[1])), max(2, int(EFFECTOR_RADIUS / 1.0 * size)), (40, 40, 40), -1)
         return img
+
+
+def unique_reward_sum(rewards: list[float]) -> float:
+    """BlockPush's score: the sum of the distinct step rewards (0, 0.49, 0.51 or 1.0).
+
+    >>> unique_reward_sum([0.0, 0.49, 0.49, 0.51])
+    1.0
+    """
+    return float(sum(set(rewards)))
+
+
+MODES = ("1-1", "1-2", "2-1", "2-2")  # which block entered which target first ("1-2": block 1 into target 2)
+
+
+def mode_label(block: int, target: int) -> str:
+    """The mode name of a first entry of ``block`` into ``target`` (0-based): ``mode_label(0, 1) == "1-2"``."""
+    return f"{block + 1}-{target + 1}"
+
+
+def first_entry_mode(info: dict) -> str | None:
+    """The mode of an episode from its ``entries`` (env info or expert episode): the first block-target entry.
+
+    >>> first_entry_mode({"entries": [(1, 0), (0, 1)]}), first_entry_mode({"entries": []})
+    ('2-1', None)
+    """
+    entries = info.get("entries")
+    if entries is None or len(entries) == 0:
+        return None
+    return mode_label(int(entries[0][0]), int(entries[0][1]))
+
+
+def blockpush_outcome(rewards: list[float], info: dict) -> dict:
+    """p1 / p2 and the mode: which block entered which target first (``"1-2"``: block 1 into target 2)."""
+    total = unique_reward_sum(rewards)
+    entries = [tuple(int(v) for v in e) for e in info.get("entries", [])]
+    return {"p1": total > 0.4, "p2": total > 0.9, "mode": first_entry_mode(info), "entries": entries}
+
+
+TASK = TaskSpec(
+    name="blockpush",
+    env_id="falcon/BlockPush-v0",
+    entry_point="envs.blockpush:BlockPushEnv",
+    obs_dim=16,
+    action_dim=2,
+    max_steps=350,
+    success_rule="p2: both blocks in a target (score, the sum of the distinct rewards, > 0.9); p1: one (> 0.4)",
+    expert="envs.blockpush_oracle:oracle_episode",
+    expert_name="BlockPushOracle (multimodal oriented push)",
+    obs_from_data=lambda d: d["obs"],
+    abs_from_data=lambda d: d["obs"][:, 8:10] + d["action"],  # effector target + delta
+    score=unique_reward_sum,
+    outcome=blockpush_outcome,
+    modes=MODES,
+    mode_of=first_entry_mode,
+    success_name="p2",
+    dp_tasks=("blockpush_lowdim_seed", "blockpush_lowdim_seed_abs"),
+    # the paper's Tables 11-12 (DDPM only)
+    paper={"ddpm": {"steps": 100, "speedup": 2.8, "success": 0.97, "plain_success": 0.94}},
+)

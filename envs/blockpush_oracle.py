@@ -35,7 +35,7 @@ class BlockPushOracle:
         self.order: tuple | None = None
 
     def reset(self, rng: np.random.RandomState) -> None:
-        self.mode = int(rng.choice(4))
+        self.mode = int(rng.choice(4))  # an index into ORDERS, whose first pairs follow envs.blockpush.MODES
         self.order = ORDERS[self.mode]
         self.stage = 0
         self.phase = "move_to_pre_block"

@@ -30,6 +30,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .task_spec import TaskSpec
+
 CONTROL_HZ = 80  # metaworld: frame_skip 5 x 2.5 ms
 MAX_STEPS = 500  # metaworld's max_path_length
 OBS_DIM = 39
@@ -147,3 +149,33 @@ class MetaWorldEnv(gym.Env):
         if getattr(self, "_mt1", None) is not None:
             self._mt1.close()
             self._mt1 = None
+
+
+# the tasks this project collects demos for and bundles checkpoints of (easy to hard: buttons and drawers, doors,
+# tool use, pick-and-place)
+BENCHMARK_TASKS: tuple[str, ...] = ("button-press-v3", "drawer-open-v3", "door-open-v3", "hammer-v3", "pick-place-v3")
+# the paper's Table 9: 3D Diffusion Policy DDIM-10 + Falcon NFE speedup (pick-place is not in it)
+PAPER_DDIM10 = {"button-press-v3": 4.71, "drawer-open-v3": 2.55, "door-open-v3": 3.28, "hammer-v3": 3.25}
+
+
+def task_spec(task: str) -> TaskSpec:
+    """One MetaWorld v3 task as the benchmark task ``metaworld/TASK`` (its demos, checkpoints and results are kept
+    per task). Does not import metaworld, so it does not check that ``task`` exists (``task_names()`` does).
+
+    >>> task_spec("hammer-v3").name, task_spec("hammer-v3").paper_figure("ddim", 10)["speedup"]
+    ('metaworld/hammer-v3', 3.25)
+    """
+    return TaskSpec(
+        name=f"metaworld/{task}",
+        env_id="falcon/MetaWorld-v0",
+        entry_point="envs.metaworld:MetaWorldEnv",
+        obs_dim=OBS_DIM,
+        action_dim=ACT_DIM,
+        max_steps=MAX_STEPS,
+        success_rule="metaworld's info['success'] (the episode ends there, as the paper counts it); score: max reward",
+        env_kwargs={"task": task},
+        expert="envs.metaworld_expert:expert_episode",
+        expert_args=(task,),
+        expert_name=f"metaworld.policies scripted policy for {task}",
+        paper={"ddim": {"steps": 10, "speedup": PAPER_DDIM10[task]}} if task in PAPER_DDIM10 else {},
+    )

@@ -12,10 +12,9 @@ import warnings
 import numpy as np
 
 from envs.demo_recorder import record_demo
-from envs.metaworld import MAX_STEPS, MetaWorldEnv, quiet_metaworld
+from envs.metaworld import BENCHMARK_TASKS, MAX_STEPS, MetaWorldEnv, quiet_metaworld
 
-# the tasks this project collects demos for (easy to hard: buttons and drawers, doors, tool use, pick-and-place)
-EXPERT_TASKS: tuple[str, ...] = ("button-press-v3", "drawer-open-v3", "door-open-v3", "hammer-v3", "pick-place-v3")
+EXPERT_TASKS = BENCHMARK_TASKS  # the tasks whose scripted policies this project records demos from
 
 
 def scripted_policy(task: str):

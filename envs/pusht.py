@@ -9,15 +9,19 @@ sequence and legacy set-state order, so seed 100000 gives the same start as thei
 from __future__ import annotations
 
 import json
+from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
-import pymunk
-import shapely
 from gymnasium import spaces
-from shapely.geometry import MultiPolygon, Polygon
+
+from .task_spec import TaskSpec
+
+if TYPE_CHECKING:  # pymunk and shapely (the ``pusht`` extra) are imported when a world or a coverage is made
+    import pymunk
+    from shapely.geometry import MultiPolygon
 
 WINDOW = 512
 SIM_HZ, CONTROL_HZ = 100, 10
@@ -43,16 +47,23 @@ def t_polygons(pose: np.ndarray) -> list[np.ndarray]:
 
 def t_geometry(pose: np.ndarray) -> MultiPolygon:
     """The T at ``pose`` as a shapely MultiPolygon (the two parts share an edge, as in the original)."""
+    from shapely.geometry import MultiPolygon, Polygon
+
     return MultiPolygon([Polygon(p) for p in t_polygons(pose)])
 
 
-GOAL_GEOMETRY = t_geometry(GOAL_POSE)
-GOAL_AREA = GOAL_GEOMETRY.area  # 6300
+@cache
+def goal_geometry() -> MultiPolygon:
+    """The goal T (area 6300 px^2), made once."""
+    return t_geometry(GOAL_POSE)
 
 
 def coverage(block_pose: np.ndarray) -> float:
     """Share of the goal T covered by the block at ``block_pose``."""
-    return float(shapely.intersection(GOAL_GEOMETRY, t_geometry(block_pose)).area / GOAL_AREA)
+    import shapely
+
+    goal = goal_geometry()
+    return float(shapely.intersection(goal, t_geometry(block_pose)).area / goal.area)
 
 
 class PushTSim:
@@ -67,6 +78,8 @@ class PushTSim:
     """
 
     def __init__(self) -> None:
+        import pymunk
+
         self.space = pymunk.Space()
         self.space.gravity = (0, 0)
         self.space.damping = 0
@@ -113,6 +126,8 @@ class PushTSim:
 
     def step(self, action: np.ndarray) -> None:
         """One 10 Hz control step: 10 PD substeps toward ``action`` (never clipped, as in the original)."""
+        import pymunk
+
         dt = 1.0 / SIM_HZ
         target = pymunk.Vec2d(float(action[0]), float(action[1]))
         for _ in range(SIM_HZ // CONTROL_HZ):
@@ -277,3 +292,32 @@ def render_scene(
         length, thick = max(1, int(8 / 96 * size)), max(1, int(1 / 96 * size))
         cv2.drawMarker(img, tuple(int(v) for v in m), (255, 0, 0), cv2.MARKER_CROSS, length, thick)
     return img
+
+
+def keypoint_obs_from_data(data: dict) -> np.ndarray:
+    """Policy observations [N, 20] from PushT demo arrays: the 9 keypoints (flattened), then the agent xy."""
+    return np.concatenate([data["keypoint"].reshape(len(data["keypoint"]), -1), data["state"][:, :2]], 1)
+
+
+def keypoint_obs_from_env(obs: np.ndarray) -> np.ndarray:
+    """The policy's 20 dims of the env's 40-dim keypoint observation (keypoints and agent; no visibility mask)."""
+    return obs[..., :20]
+
+
+TASK = TaskSpec(
+    name="pusht",
+    env_id="falcon/PushT-v0",
+    entry_point="envs.pusht:PushTEnv",
+    obs_dim=20,
+    action_dim=2,
+    max_steps=300,
+    success_rule=f"coverage of the goal T > {SUCCESS_COVERAGE} (the episode ends there); score: max reward",
+    env_kwargs={"obs_type": "keypoints"},
+    obs_type="keypoints",
+    expert="envs.pusht_expert:expert_episode",
+    expert_name="PushTExpert (simulated-push planner)",
+    data_keys=("state", "keypoint", "action"),
+    obs_from_data=keypoint_obs_from_data,
+    obs_from_env=keypoint_obs_from_env,
+    dp_tasks=("pusht_lowdim",),
+)

@@ -26,12 +26,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .task_spec import TaskSpec
+
 CONTROL_HZ = 20
 
 
 @dataclass(frozen=True)
-class TaskSpec:
-    """One RoboMimic task: the robosuite env, its robomimic obs layout and the runner's episode length."""
+class SuiteTask:
+    """One RoboMimic task as robosuite builds it: the robosuite env, its robomimic obs layout, the runner's episode
+    length, and the paper's name for it."""
 
     env_name: str
     object_keys: tuple[str, ...]
@@ -47,11 +50,11 @@ def _obj_keys(*names: str) -> tuple[str, ...]:
     )
 
 
-TASKS: dict[str, TaskSpec] = {
-    "lift": TaskSpec("Lift", ("cube_pos", "cube_quat", "gripper_to_cube_pos"), 19, 400),
-    "can": TaskSpec("PickPlaceCan", _obj_keys("Can"), 23, 400),
-    "square": TaskSpec("NutAssemblySquare", _obj_keys("SquareNut"), 23, 400),
-    "transport": TaskSpec(
+SUITE_TASKS: dict[str, SuiteTask] = {
+    "lift": SuiteTask("Lift", ("cube_pos", "cube_quat", "gripper_to_cube_pos"), 19, 400),
+    "can": SuiteTask("PickPlaceCan", _obj_keys("Can"), 23, 400),
+    "square": SuiteTask("NutAssemblySquare", _obj_keys("SquareNut"), 23, 400),
+    "transport": SuiteTask(
         "TwoArmTransport",
         (
             "payload_pos",
@@ -73,7 +76,7 @@ TASKS: dict[str, TaskSpec] = {
         700,
         two_arm=True,
     ),
-    "tool_hang": TaskSpec(
+    "tool_hang": SuiteTask(
         "ToolHang", (*_obj_keys("base", "frame", "tool"), "frame_is_assembled", "tool_on_frame"), 53, 700
     ),
 }
@@ -131,9 +134,9 @@ class RoboMimicEnv(gym.Env):
         if render_mode is not None:
             raise ValueError(f"RoboMimic envs are headless (state only, no renderer); got render_mode={render_mode!r}")
         self.render_mode = None
-        if task not in TASKS:
-            raise ValueError(f"unknown RoboMimic task {task!r}; choose from {sorted(TASKS)}")
-        self.task, self.task_spec = task, TASKS[task]
+        if task not in SUITE_TASKS:
+            raise ValueError(f"unknown RoboMimic task {task!r}; choose from {sorted(SUITE_TASKS)}")
+        self.task, self.task_spec = task, SUITE_TASKS[task]
         self.terminate_on_success = terminate_on_success
         with quiet_robosuite():
             import robosuite
@@ -215,3 +218,40 @@ class RoboMimicEnv(gym.Env):
     def close(self) -> None:
         if getattr(self, "_env", None) is not None:
             self._env.close()
+
+
+# the paper's Table 3 (ph datasets): NFE speedup of X + Falcon over X; Transport and ToolHang: DDPM only
+_PAPER = {
+    "lift": {"ddpm": 7.78, "ddim": 2.13, "dpmsolver++": 2.48},
+    "can": {"ddpm": 2.84, "ddim": 2.45, "dpmsolver++": 1.09},
+    "square": {"ddpm": 2.70, "ddim": 2.15, "dpmsolver++": 1.11},
+    "transport": {"ddpm": 2.14},
+    "tool_hang": {"ddpm": 2.86},
+}
+_PAPER_STEPS = {"ddpm": 100, "ddim": 16, "dpmsolver++": 16}
+_EXPERTS = ("lift", "can", "square")  # transport and tool_hang have no scripted expert (yet)
+_ENV_IDS = {"lift": "Lift", "can": "Can", "square": "Square", "transport": "Transport", "tool_hang": "ToolHang"}
+
+
+def _task(name: str) -> TaskSpec:
+    suite = SUITE_TASKS[name]
+    return TaskSpec(
+        name=name,
+        env_id=f"falcon/{_ENV_IDS[name]}-v0",
+        entry_point="envs.robomimic:RoboMimicEnv",
+        obs_dim=suite.obs_dim,
+        action_dim=14 if suite.two_arm else 7,
+        max_steps=suite.max_steps,
+        success_rule="robosuite's task check (reward 1); score: max reward",
+        # the score is the max reward, which cannot change after success: ending there saves time
+        env_kwargs={"terminate_on_success": True},
+        register_kwargs={"task": name},
+        expert="envs.robomimic_expert:expert_episode" if name in _EXPERTS else None,
+        expert_args=(name,),
+        expert_name=f"{name.capitalize()}Expert (phase-based, privileged state)",
+        dp_tasks=(f"{name}_lowdim",),
+        paper={s: {"steps": _PAPER_STEPS[s], "speedup": v} for s, v in _PAPER[name].items()},
+    )
+
+
+TASKS: dict[str, TaskSpec] = {name: _task(name) for name in SUITE_TASKS}

@@ -3,47 +3,28 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
 from functools import partial
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import typer
 
+from .common import run_expert
 from .dataset import append_episodes
-from .registry import TEST_SEED_START, env_name, get_task
-from .ui import console, progress_bar
-
-
-def run_expert(episode_fn: Callable[[int], dict], seeds: list[int], workers: int, label: str) -> list[dict]:
-    """Run ``episode_fn`` over ``seeds`` on ``workers`` processes with a progress bar (results in seed order)."""
-    out: list[dict] = []
-    with progress_bar() as bar:
-        task = bar.add_task(label, total=len(seeds))
-        if workers <= 1:
-            for s in seeds:
-                out.append(episode_fn(s))
-                bar.advance(task)
-        else:
-            with get_context("spawn").Pool(workers) as pool:
-                for r in pool.imap(episode_fn, seeds, chunksize=1):
-                    out.append(r)
-                    bar.advance(task)
-    return out
+from .options import MetaWorldTask, Workers
+from .registry import TEST_SEED_START, env_name, envs_help, get_task
+from .ui import console
 
 
 def collect(
-    env: str = typer.Argument(..., help="Env to collect demos for (pusht, blockpush, lift, can, square, metaworld)."),
-    task_name: str | None = typer.Option(
-        None, "--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3."
-    ),
+    env: str = typer.Argument(..., help=f"Env to collect demos for ({envs_help(with_expert=True)})."),
+    task_name: MetaWorldTask = None,
     episodes: int = typer.Option(200, help="Number of demos to keep."),
     out: Path | None = typer.Option(None, help="Zarr replay buffer to create or append to (default: data/ENV.zarr)."),
     seed: int | None = typer.Option(
         None, help="First reset seed (default: 0, or after the last seed already in --out)."
     ),
-    workers: int = typer.Option(2, help="Parallel processes."),
+    workers: Workers = 2,
     keep_failed: bool = typer.Option(False, help="Also keep episodes the expert failed."),
     noise: float = typer.Option(
         0.0,
@@ -102,37 +83,3 @@ def collect(
     console.print(
         f"wrote {len(kept)} episodes ({sum(len(r['action']) for r in kept)} steps) to {out}; {total} episodes in all"
     )
-
-
-def expert(
-    env: str = typer.Argument(
-        ..., help="Env whose expert to measure (pusht, blockpush, lift, can, square, metaworld)."
-    ),
-    task_name: str | None = typer.Option(
-        None, "--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3."
-    ),
-    episodes: int = typer.Option(100, help="Episodes (test seeds from --seed)."),
-    seed: int = typer.Option(TEST_SEED_START, help="First test seed."),
-    workers: int = typer.Option(2, help="Parallel processes."),
-) -> None:
-    """Measure the scripted expert on test seeds: success rate, mean final reward, steps."""
-    env = env_name(env, task_name)
-    task = get_task(env, need_expert=True)
-    results = run_expert(task.expert_episode, list(range(seed, seed + episodes)), workers, f"{env} expert")
-    succ = np.array([r["success"] for r in results])
-    console.print(
-        f"{task.expert_name} on seeds {seed}-{seed + episodes - 1}: success {succ.sum()}/{len(succ)} "
-        f"({succ.mean():.0%}), mean final reward {np.mean([r['final_reward'] for r in results]):.3f}, "
-        f"mean max reward {np.mean([r['max_reward'] for r in results]):.3f}, "
-        f"mean steps {np.mean([r['steps'] for r in results]):.1f}"
-    )
-    if "mode" in results[0]:
-        names = ["1-1", "1-2", "2-1", "2-2"]  # first block -> its target
-        counts = np.bincount([r["mode"] for r in results], minlength=4)
-        console.print(
-            "modes (first block-target): "
-            + ", ".join(f"{n} {c / len(results):.0%}" for n, c in zip(names, counts, strict=True))
-        )
-    failed = [r["seed"] for r in results if not r["success"]]
-    if failed:
-        console.print(f"failed seeds: {failed}")

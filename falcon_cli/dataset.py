@@ -49,3 +49,27 @@ def read_episodes(path: str | Path, keys: tuple[str, ...]) -> tuple[dict[str, np
         raise FileNotFoundError(f"dataset not found: {path} (make it with `falcon collect`)")
     root = zarr.open_group(str(path), mode="r")
     return {k: root["data"][k][:] for k in keys}, root["meta"]["episode_ends"][:], dict(root.attrs)
+
+
+def window_indices(episode_ends: np.ndarray, horizon: int, pad_before: int, pad_after: int) -> np.ndarray:
+    """Index windows [W, horizon] into the flat step arrays, edge-padded as Diffusion Policy's SequenceSampler.
+
+    Args:
+        episode_ends: the cumulative episode lengths (``meta/episode_ends``).
+        horizon: the window length T_p.
+        pad_before: how many steps a window may start before its episode (repeating the first step): T_o - 1.
+        pad_after: how many steps it may run past the end (repeating the last step): T_a - 1.
+
+    Example::
+
+        >>> window_indices(np.array([3]), 2, 1, 0).tolist()
+        [[0, 0], [0, 1], [1, 2]]
+    """
+    out = []
+    start = 0
+    for end in episode_ends:
+        length = int(end) - start
+        for s in range(-pad_before, length - horizon + pad_after + 1):
+            out.append(start + np.clip(np.arange(s, s + horizon), 0, length - 1))
+        start = int(end)
+    return np.asarray(out, dtype=np.int64)

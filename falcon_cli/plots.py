@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from .eval_cmd import DEFAULT_STEPS, SOLVER_NAMES, falcon_params, load_checked
-from .evaluate import RunSpec, run_arm
+from .common import falcon_params, load_checked, solver_key, solver_steps
+from .options import SolverName, Steps, Workers
 from .registry import TEST_SEED_START
+from .runner import RunSpec, run_arm
 from .ui import console
 
 plot_app = typer.Typer(
@@ -52,11 +53,11 @@ def _draw_scene(ax, size: int = 512) -> None:
 def diversity(
     env: str = typer.Argument("pusht", help="Env (pusht)."),
     ckpt: Path | None = typer.Option(None, help="Checkpoint (default: the bundled one)."),
-    solver: str = typer.Option("ddpm"),
-    steps: int | None = typer.Option(None),
+    solver: SolverName = "ddpm",
+    steps: Steps = None,
     rollouts: int = typer.Option(20, help="Rollouts per arm."),
     out: Path = typer.Option(Path("results/pusht_diversity.png"), help="PNG to write (a JSON of the measures too)."),
-    workers: int = typer.Option(2),
+    workers: Workers = 2,
 ) -> None:
     """From one symmetric PushT start, roll out the expert, plain and Falcon; plot agent paths, print diversity."""
     import matplotlib
@@ -70,8 +71,8 @@ def diversity(
         raise typer.BadParameter("the diversity plot is defined for pusht")
     ckpt = ckpt or bundled(env)
     policy = load_checked(env, ckpt)
-    key = SOLVER_NAMES[solver]
-    n = steps or DEFAULT_STEPS[key]
+    key = solver_key(solver)
+    n = solver_steps(key, policy, steps)
     extra = {"reset_to_state": SYM_STATE, "env_kwargs": {"legacy": False}}
     arms = [
         RunSpec(key, n, None, f"{key}-{n}", extra),
@@ -124,8 +125,8 @@ def diversity(
 def starts(
     env: str = typer.Argument("pusht", help="Env (pusht)."),
     ckpt: Path | None = typer.Option(None, help="Checkpoint (default: the bundled one)."),
-    solver: str = typer.Option("ddpm"),
-    steps: int | None = typer.Option(None),
+    solver: SolverName = "ddpm",
+    steps: Steps = None,
     seed: int = typer.Option(TEST_SEED_START, help="Test seed of the episode."),
     out: Path = typer.Option(Path("results/pusht_starts.png")),
 ) -> None:
@@ -139,8 +140,8 @@ def starts(
 
     ckpt = ckpt or bundled(env)
     policy = load_checked(env, ckpt)
-    key = SOLVER_NAMES[solver]
-    n = steps or DEFAULT_STEPS[key]
+    key = solver_key(solver)
+    n = solver_steps(key, policy, steps)
     spec = RunSpec(key, n, falcon_params(policy, key, {}), f"{key}-{n} + Falcon")
     (ep,) = run_arm(env, str(ckpt), spec, [seed], 1, None, False, None)
     decisions = ep["decisions"]
@@ -178,12 +179,12 @@ def modes(
     from_json: Path | None = typer.Option(
         None, help="Plot an earlier `falcon eval ENV --compare --json F` run instead of running episodes."
     ),
-    solver: str = typer.Option("ddpm"),
-    steps: int | None = typer.Option(None),
+    solver: SolverName = "ddpm",
+    steps: Steps = None,
     episodes: int = typer.Option(50, help="Episodes per arm, on the test seeds."),
     expert: bool = typer.Option(True, "--expert/--no-expert", help="Add the scripted expert's modes on the seeds."),
     out: Path = typer.Option(Path("results/blockpush_modes.png"), help="PNG to write (a JSON of the counts too)."),
-    workers: int = typer.Option(2),
+    workers: Workers = 2,
 ) -> None:
     """Paired bar chart of mode frequencies, plain vs Falcon (the paper's Fig. 11), with 95% CIs and the JSD."""
     import matplotlib
@@ -193,10 +194,10 @@ def modes(
 
     from checkpoints import bundled
 
-    from .eval_cmd import compare_modes
-    from .evaluate import wilson
+    from .eval_report import compare_modes
     from .modes import mode_report
     from .registry import get_task
+    from .summary import wilson
 
     task = get_task(env)
     if not task.modes:
@@ -213,8 +214,8 @@ def modes(
     else:
         ckpt = ckpt or bundled(env)
         policy = load_checked(env, ckpt)
-        key = SOLVER_NAMES[solver]
-        n = steps or DEFAULT_STEPS[key]
+        key = solver_key(solver)
+        n = solver_steps(key, policy, steps)
         seeds = list(range(TEST_SEED_START, TEST_SEED_START + episodes))
         specs = [
             RunSpec(key, n, None, f"{key}-{n}"),
@@ -225,7 +226,7 @@ def modes(
     if expert:
         seeds = [e["seed"] for e in arms[0][1]]
         experts = [task.expert_episode(s) for s in seeds]
-        arms.insert(0, ("scripted expert", [{"mode": _expert_mode(task, e)} for e in experts]))
+        arms.insert(0, ("scripted expert", [{"mode": task.mode_of(e)} for e in experts]))
     compared = compare_modes(arms[-2][1], arms[-1][1], task.modes)
     fig, ax = plt.subplots(figsize=(7, 4))
     width = 0.8 / len(arms)
@@ -257,9 +258,3 @@ def modes(
             f"{arm['label']}: {dict(zip(arm['labels'], arm['counts'], strict=True))}, no mode {arm['no_mode']}"
         )
     console.print(f"wrote {out} and {out.with_suffix('.json')}")
-
-
-def _expert_mode(task, episode: dict) -> str | None:
-    """The expert episode's mode label, from the (block, target) entries it made."""
-    entries = episode.get("entries") or []
-    return f"{entries[0][0] + 1}-{entries[0][1] + 1}" if entries else None

@@ -1,101 +1,252 @@
 """``falcon train``: a Diffusion-Policy-style noise predictor (ConditionalUnet1D or TransformerForDiffusion) on
-expert demos, sized for a CPU."""
+expert demos, sized for a CPU.
+
+The CLI glue only: the objective is ``DiffusionPolicy.compute_loss``, the optimizer, LR schedule, EMA and model
+configs are in ``checkpoints.training``, the window sampler is ``falcon_cli.dataset.window_indices``."""
 
 from __future__ import annotations
 
-import copy
 import json
-import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 import torch
 import typer
 
-from checkpoints.policy import LinearNormalizer, build_net, net_cond, save_policy
-from wrappers import make_alphas_cumprod
+from checkpoints.policy import DiffusionPolicy, LinearNormalizer, build_net, save_policy
+from checkpoints.training import EMA, arch_of, lr_schedule, make_optimizer, model_config
 
-from .dataset import read_episodes
-from .registry import env_name, get_task
+from .dataset import read_episodes, window_indices
+from .options import MetaWorldTask
+from .registry import env_name, envs_help, get_task
 from .ui import console, progress_bar
 
+if TYPE_CHECKING:
+    from envs import TaskSpec
 
-def window_indices(episode_ends: np.ndarray, horizon: int, pad_before: int, pad_after: int) -> np.ndarray:
-    """Index windows [W, horizon] into the flat step arrays, edge-padded as Diffusion Policy's SequenceSampler."""
-    out = []
-    start = 0
-    for end in episode_ends:
-        length = int(end) - start
-        for s in range(-pad_before, length - horizon + pad_after + 1):
-            out.append(start + np.clip(np.arange(s, s + horizon), 0, length - 1))
-        start = int(end)
-    return np.asarray(out, dtype=np.int64)
+SCHEDULER = {
+    "num_train_timesteps": 100,
+    "beta_schedule": "squaredcos_cap_v2",
+    "clip_sample": True,
+    "prediction_type": "epsilon",
+}
+"""The noise schedule every checkpoint trained here records (and ``DiffusionPolicy`` trains and samples with)."""
 
 
-def model_config(
-    arch: str, down_dims: str, kernel_size: int, embed_dim: int, layers: int, heads: int, emb: int, attn_dropout: float
+@dataclass
+class Demos:
+    """A task's demos as float32 tensors, before normalization.
+
+    Args:
+        obs: policy observations [N, D_o] (the task's ``obs_from_data``).
+        action: actions [N, D_a] (absolute ones with ``--abs-action``).
+        ends: the cumulative episode lengths.
+        attrs: the demo file's root attributes (``expert``, ``seeds``).
+    """
+
+    obs: torch.Tensor
+    action: torch.Tensor
+    ends: np.ndarray
+    attrs: dict
+
+
+def load_demos(data: Path, task: TaskSpec, episodes: int, abs_action: bool) -> Demos:
+    """Read the demos at ``data`` as ``task`` observes them.
+
+    Args:
+        data: the zarr replay buffer.
+        task: the task spec (its ``data_keys``, ``obs_from_data`` and ``abs_from_data``).
+        episodes: keep only the first N demos (0: all).
+        abs_action: learn absolute actions (``task.abs_from_data``) instead of the recorded ones.
+    """
+    arrays, ends, attrs = read_episodes(data, task.data_keys)
+    if episodes:
+        ends = ends[:episodes]
+        arrays = {k: v[: int(ends[-1])] for k, v in arrays.items()}
+    obs = torch.from_numpy(task.obs_from_data(arrays).astype(np.float32))
+    actions = task.abs_from_data(arrays) if abs_action else arrays["action"]
+    return Demos(obs, torch.from_numpy(actions.astype(np.float32)), ends, attrs)
+
+
+def load_init(init: Path, env: str, abs_action: bool) -> DiffusionPolicy:
+    """The ``--init`` checkpoint to continue from, refused (a usage error) if made for another env or action space.
+
+    Args:
+        init: our checkpoint directory (or a Diffusion Policy ``.ckpt``).
+        env: the env being trained.
+        abs_action: whether absolute actions are being learned.
+    """
+    from checkpoints import load_policy
+
+    start_policy = load_policy(init)
+    if start_policy.config.get("env") != env:
+        raise typer.BadParameter(f"--init {init} was trained on {start_policy.config.get('env')!r}, not {env!r}")
+    if bool(start_policy.config.get("abs_action")) != abs_action:
+        raise typer.BadParameter(f"--init {init} and --abs-action disagree on the action space")
+    return start_policy
+
+
+def normalizers(demos: Demos, start_policy: DiffusionPolicy | None) -> tuple[LinearNormalizer, LinearNormalizer]:
+    """The (obs, action) normalizers: fitted to the demos, or the ``--init`` checkpoint's when continuing.
+
+    Args:
+        demos: the training demos.
+        start_policy: the ``--init`` policy, or None for a fresh run.
+    """
+    if start_policy is not None:
+        norm = start_policy.config["normalizer"]
+        return LinearNormalizer.from_dict(norm["obs"]), LinearNormalizer.from_dict(norm["action"])
+    return LinearNormalizer.fit(demos.obs), LinearNormalizer.fit(demos.action)
+
+
+def checkpoint_config(
+    env: str,
+    task: TaskSpec,
+    data: Path,
+    demos: Demos,
+    norms: tuple[LinearNormalizer, LinearNormalizer],
+    model: dict,
+    obs_steps: int,
+    horizon: int,
+    action_steps: int,
+    abs_action: bool,
 ) -> dict:
-    """The ``model`` section of a checkpoint config for ``arch`` (unet | transformer)."""
-    if arch == "unet":
-        return {
-            "type": "ConditionalUnet1D",
-            "down_dims": [int(d) for d in down_dims.split(",")],
-            "kernel_size": kernel_size,
-            "n_groups": 8,
-            "diffusion_step_embed_dim": embed_dim,
-            "cond_predict_scale": True,
-            "obs_as_global_cond": True,
-        }
-    if arch == "transformer":
-        return {
-            "type": "TransformerForDiffusion",
-            "n_layer": layers,
-            "n_head": heads,
-            "n_emb": emb,
-            "p_drop_emb": 0.0,
-            "p_drop_attn": attn_dropout,
-            "causal_attn": True,
-            "time_as_cond": True,
-            "obs_as_cond": True,
-        }
-    raise typer.BadParameter(f"unknown --arch {arch!r}; choose unet or transformer")
+    """The checkpoint config of the run (``training`` is added when saving).
+
+    Args:
+        env: the env name.
+        task: its task spec (for ``obs_type``).
+        data: the demo file, recorded with its size, expert and seed range.
+        demos: the demos read from it.
+        norms: the (obs, action) normalizers.
+        model: the ``model`` section (``checkpoints.training.model_config`` or the ``--init`` checkpoint's).
+        obs_steps: T_o.
+        horizon: T_p.
+        action_steps: T_a.
+        abs_action: whether the actions are absolute.
+    """
+    obs_norm, act_norm = norms
+    seeds = demos.attrs.get("seeds", [0]) or [0]
+    return {
+        "env": env,
+        "obs_type": task.obs_type,
+        "obs_dim": demos.obs.shape[1],
+        "action_dim": demos.action.shape[1],
+        "obs_steps": obs_steps,
+        "horizon": horizon,
+        "action_steps": action_steps,
+        "action_start": obs_steps - 1,
+        "abs_action": abs_action,
+        "model": model,
+        "scheduler": dict(SCHEDULER),
+        "normalizer": {"obs": obs_norm.to_dict(), "action": act_norm.to_dict()},
+        "data": {
+            "path": str(data),
+            "episodes": len(demos.ends),
+            "steps": int(demos.ends[-1]),
+            "expert": demos.attrs.get("expert"),
+            "seeds": [min(seeds), max(seeds)],
+        },
+    }
 
 
-def optimizer(net: torch.nn.Module, arch: str, lr: float) -> torch.optim.Optimizer:
-    """Diffusion Policy's optimizers: AdamW(0.95, 0.999, wd 1e-6) for the UNet; for the transformer AdamW(0.9,
-    0.95) with weight decay 1e-3 on the linear and attention weights only (not biases, norms, embeddings)."""
-    if arch == "unet":
-        return torch.optim.AdamW(net.parameters(), lr=lr, betas=(0.95, 0.999), weight_decay=1e-6)
-    decay = [p for n, p in net.named_parameters() if n.endswith("weight") and p.ndim == 2 and "emb" not in n]
-    ids = {id(p) for p in decay}
-    rest = [p for p in net.parameters() if id(p) not in ids]
-    groups = [{"params": decay, "weight_decay": 1e-3}, {"params": rest, "weight_decay": 0.0}]
-    return torch.optim.AdamW(groups, lr=lr, betas=(0.9, 0.95))
+def build_training_net(config: dict, start_policy: DiffusionPolicy | None) -> torch.nn.Module:
+    """A fresh net for ``config`` (initialized from the global torch RNG), with the ``--init`` weights if given."""
+    net = build_net(config)
+    if start_policy is not None:
+        net.load_state_dict(start_policy.net.state_dict())
+    return net
 
 
-class EMA:
-    """Diffusion Policy's EMA: decay = 1 - (1 + step)^-0.75, capped at 0.9999."""
+def sample_batch(
+    nobs: torch.Tensor,
+    nact: torch.Tensor,
+    windows: torch.Tensor,
+    obs_steps: int,
+    batch_size: int,
+    rng: np.random.Generator,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """A batch of random windows: normalized (obs [B, T_o, D_o], actions [B, T_p, D_a]).
 
-    def __init__(self, model: torch.nn.Module, power: float = 0.75, max_decay: float = 0.9999) -> None:
-        self.model = copy.deepcopy(model).eval().requires_grad_(False)
-        self.power, self.max_decay, self.step = power, max_decay, 0
+    Args:
+        nobs: normalized observations [N, D_o].
+        nact: normalized actions [N, D_a].
+        windows: the step indices of each window [W, T_p] (``window_indices``).
+        obs_steps: T_o, the obs steps at the start of a window that condition it.
+        batch_size: B.
+        rng: picks the windows (with replacement).
+    """
+    idx = windows[torch.from_numpy(rng.integers(0, len(windows), batch_size))]
+    return nobs[idx[:, :obs_steps]], nact[idx]
 
-    @torch.no_grad()
-    def update(self, model: torch.nn.Module) -> None:
-        self.step += 1
-        decay = min(self.max_decay, max(0.0, 1 - (1 + self.step) ** -self.power))
-        for e, p in zip(self.model.parameters(), model.parameters(), strict=True):
-            e.mul_(decay).add_(p.detach(), alpha=1 - decay)
-        for e, b in zip(self.model.buffers(), model.buffers(), strict=True):
-            e.copy_(b)
+
+def train_loop(
+    policy: DiffusionPolicy,
+    ema: EMA,
+    opt: torch.optim.Optimizer,
+    sched: torch.optim.lr_scheduler.LRScheduler,
+    batch: Callable[[], tuple[torch.Tensor, torch.Tensor]],
+    steps: int,
+    minutes: float,
+    save_every: int,
+    log: TextIO,
+    save: Callable[[int, float | None, bool], None],
+    t0: float,
+) -> tuple[int, float | None]:
+    """Take up to ``steps`` gradient steps on ``policy.compute_loss``; return (steps taken, running loss).
+
+    Args:
+        policy: the policy around the net being trained (put in train mode here).
+        ema: the EMA of its weights, updated after every step.
+        opt: the net's optimizer.
+        sched: its LR schedule, stepped after every step.
+        batch: draws a normalized (obs, actions) batch.
+        steps: the most steps to take.
+        minutes: stop after the first step past this wall-clock budget.
+        save_every: call ``save(step, running, False)`` every N steps.
+        log: gets ``step,loss,lr,elapsed_s`` every 50 steps (the loss a 0.99 running average).
+        save: writes the intermediate checkpoints.
+        t0: the run's start (``time.time()``), for the budget and the log.
+    """
+    running = None
+    step = 0
+    policy.net.train()  # dropout on (the transformer's); the EMA copy that is saved stays in eval mode
+    bar = progress_bar("train {task.description}")
+    with bar:
+        task_id = bar.add_task("", total=steps)
+        for step in range(1, steps + 1):
+            loss = policy.compute_loss(*batch())
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            ema.update(policy.net)
+            running = loss.item() if running is None else 0.99 * running + 0.01 * loss.item()
+            if step % 50 == 0:
+                log.write(f"{step},{running:.5f},{sched.get_last_lr()[0]:.3e},{time.time() - t0:.1f}\n")
+                log.flush()
+                bar.update(task_id, completed=step, description=f"loss {running:.4f}")
+            if step % save_every == 0:
+                save(step, running, False)
+            if time.time() - t0 > minutes * 60:
+                console.print(f"time budget of {minutes} min reached at step {step}")
+                break
+    return step, running
+
+
+def save_checkpoint(out: Path, config: dict, model: torch.nn.Module, training: dict) -> None:
+    """Write the checkpoint ``out`` (``model``'s weights, ``config`` with its ``training`` section set)."""
+    config["training"] = training
+    save_policy(out, config, model)
 
 
 def train(
-    env: str = typer.Argument(..., help="Env the demos come from (pusht, blockpush, lift, can, square, metaworld)."),
-    task_name: str | None = typer.Option(
-        None, "--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3."
-    ),
+    env: str = typer.Argument(..., help=f"Env the demos come from ({envs_help(with_expert=True)})."),
+    task_name: MetaWorldTask = None,
     data: Path | None = typer.Option(None, help="Zarr replay buffer from `falcon collect` (default: data/ENV.zarr)."),
     out: Path | None = typer.Option(None, help="Checkpoint directory to write (default: results/ENV_ckpt)."),
     steps: int = typer.Option(20000, help="Gradient steps (training stops earlier at --minutes)."),
@@ -139,88 +290,37 @@ def train(
         torch.set_num_threads(threads)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    arrays, ends, attrs = read_episodes(data, task.data_keys)
-    if episodes:
-        ends = ends[:episodes]
-        arrays = {k: v[: int(ends[-1])] for k, v in arrays.items()}
-    obs = torch.from_numpy(task.obs_from_data(arrays).astype(np.float32))
-    actions = task.abs_from_data(arrays) if abs_action else arrays["action"]
-    act = torch.from_numpy(actions.astype(np.float32))
-    obs_norm, act_norm = LinearNormalizer.fit(obs), LinearNormalizer.fit(act)
-    start_policy = None
-    if init is not None:
-        from checkpoints import load_policy
-
-        start_policy = load_policy(init)
-        if start_policy.config.get("env") != env:
-            raise typer.BadParameter(f"--init {init} was trained on {start_policy.config.get('env')!r}, not {env!r}")
-        if bool(start_policy.config.get("abs_action")) != abs_action:
-            raise typer.BadParameter(f"--init {init} and --abs-action disagree on the action space")
-        obs_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["obs"])
-        act_norm = LinearNormalizer.from_dict(start_policy.config["normalizer"]["action"])
-    nobs, nact = obs_norm.normalize(obs), act_norm.normalize(act)
-    windows = torch.from_numpy(window_indices(ends, horizon, obs_steps - 1, action_steps - 1))
-    config = {
-        "env": env,
-        "obs_type": task.obs_type,
-        "obs_dim": obs.shape[1],
-        "action_dim": act.shape[1],
-        "obs_steps": obs_steps,
-        "horizon": horizon,
-        "action_steps": action_steps,
-        "action_start": obs_steps - 1,
-        "abs_action": abs_action,
-        "model": (
-            dict(start_policy.config["model"])
-            if start_policy is not None
-            else model_config(arch, down_dims, kernel_size, embed_dim, layers, heads, emb, attn_dropout)
-        ),
-        "scheduler": {
-            "num_train_timesteps": 100,
-            "beta_schedule": "squaredcos_cap_v2",
-            "clip_sample": True,
-            "prediction_type": "epsilon",
-        },
-        "normalizer": {"obs": obs_norm.to_dict(), "action": act_norm.to_dict()},
-        "data": {
-            "path": str(data),
-            "episodes": len(ends),
-            "steps": int(ends[-1]),
-            "expert": attrs.get("expert"),
-            "seeds": [min(attrs.get("seeds", [0]) or [0]), max(attrs.get("seeds", [0]) or [0])],
-        },
-    }
+    demos = load_demos(data, task, episodes, abs_action)
+    start_policy = load_init(init, env, abs_action) if init is not None else None
+    norms = normalizers(demos, start_policy)
+    nobs, nact = norms[0].normalize(demos.obs), norms[1].normalize(demos.action)
+    windows = torch.from_numpy(window_indices(demos.ends, horizon, obs_steps - 1, action_steps - 1))
+    if start_policy is not None:
+        model = dict(start_policy.config["model"])
+    else:
+        try:
+            model = model_config(arch, down_dims, kernel_size, embed_dim, layers, heads, emb, attn_dropout)
+        except ValueError as e:
+            raise typer.BadParameter(str(e)) from None
+    config = checkpoint_config(env, task, data, demos, norms, model, obs_steps, horizon, action_steps, abs_action)
     if start_policy is not None:
         config["init"] = {"from": str(init), "steps": start_policy.config.get("training", {}).get("steps")}
-    net = build_net(config)
-    if start_policy is not None:
-        net.load_state_dict(start_policy.net.state_dict())
-    n_params = sum(p.numel() for p in net.parameters())
-    ema = EMA(net)
-    arch = "transformer" if config["model"]["type"] == "TransformerForDiffusion" else "unet"
-    opt = optimizer(net, arch, lr)
-    warmup = 500
-
-    def lr_at(step: int) -> float:
-        if step < warmup:
-            return (step + 1) / warmup
-        return 0.5 * (1 + math.cos(math.pi * min(1.0, (step - warmup) / max(1, steps - warmup))))
-
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_at)
-    ac = make_alphas_cumprod(100, "squaredcos_cap_v2")
+    policy = DiffusionPolicy(config, build_training_net(config, start_policy))
+    n_params = sum(p.numel() for p in policy.net.parameters())
+    ema = EMA(policy.net)
+    opt = make_optimizer(policy.net, arch_of(config["model"]), lr)
+    sched = lr_schedule(opt, steps)
     out.mkdir(parents=True, exist_ok=True)
     log = (out / "train_log.csv").open("w")
     log.write("step,loss,lr,elapsed_s\n")
     console.print(
-        f"{len(ends)} demos, {len(windows)} windows, {n_params / 1e6:.2f}M parameters, "
+        f"{len(demos.ends)} demos, {len(windows)} windows, {n_params / 1e6:.2f}M parameters, "
         f"{torch.get_num_threads()} threads"
     )
     t0 = time.time()
-    running = None
-    step = 0
 
-    def save(final: bool) -> None:
-        config["training"] = {
+    def save(step: int, running: float | None, final: bool) -> None:
+        training = {
             "steps": step,
             "batch_size": batch_size,
             "lr": lr,
@@ -230,37 +330,13 @@ def train(
             "final_loss_ema": running,
             "finished": final,
         }
-        save_policy(out, config, ema.model)
+        save_checkpoint(out, config, ema.model, training)
 
-    net.train()  # dropout on (the transformer's); the EMA copy that is saved stays in eval mode
-    bar = progress_bar("train {task.description}")
-    with bar:
-        task_id = bar.add_task("", total=steps)
-        for step in range(1, steps + 1):
-            idx = windows[torch.from_numpy(rng.integers(0, len(windows), batch_size))]
-            o = net_cond(config, nobs[idx[:, :obs_steps]])
-            x0 = nact[idx]
-            t = torch.randint(0, 100, (batch_size,))
-            noise = torch.randn_like(x0)
-            a = ac[t][:, None, None]
-            xt = a.sqrt() * x0 + (1 - a).sqrt() * noise
-            loss = torch.nn.functional.mse_loss(net(xt, t, o), noise)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            sched.step()
-            ema.update(net)
-            running = loss.item() if running is None else 0.99 * running + 0.01 * loss.item()
-            if step % 50 == 0:
-                log.write(f"{step},{running:.5f},{sched.get_last_lr()[0]:.3e},{time.time() - t0:.1f}\n")
-                log.flush()
-                bar.update(task_id, completed=step, description=f"loss {running:.4f}")
-            if step % save_every == 0:
-                save(False)
-            if time.time() - t0 > minutes * 60:
-                console.print(f"time budget of {minutes} min reached at step {step}")
-                break
-    save(True)
+    def batch() -> tuple[torch.Tensor, torch.Tensor]:
+        return sample_batch(nobs, nact, windows, obs_steps, batch_size, rng)
+
+    step, running = train_loop(policy, ema, opt, sched, batch, steps, minutes, save_every, log, save, t0)
+    save(step, running, True)
     log.close()
     console.print(f"saved {out} after {step} steps in {(time.time() - t0) / 60:.1f} min, loss {running:.4f}")
     (out / "train_summary.json").write_text(json.dumps(config["training"], indent=1))

@@ -52,7 +52,7 @@ def falcon_overhead(decisions: int, buffer_size: int) -> dict[str, float]:
     obs = np.zeros(policy.obs_dim, dtype=np.float32)
     for _ in range(20 * policy.action_steps):  # warm up, fill the buffer
         agent.act(obs)
-    agent.decision_stats.clear()
+    agent.clear_decision_stats()
     for _ in range(decisions * policy.action_steps):
         agent.act(obs)
     st = agent.decision_stats

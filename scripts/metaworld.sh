@@ -7,7 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TASKS=("$@")
-[ ${#TASKS[@]} -gt 0 ] || TASKS=(button-press-v3 drawer-open-v3 door-open-v3 hammer-v3 pick-place-v3)
+# default: the benchmark's tasks, as envs/metaworld.py declares them
+[ ${#TASKS[@]} -gt 0 ] || read -r -a TASKS <<< "$(.venv/bin/python -c 'from envs.metaworld import BENCHMARK_TASKS as t; print(*t)')"
 MINUTES=${MINUTES:-8}
 THREADS=${THREADS:-1}
 WORKERS=${WORKERS:-2}

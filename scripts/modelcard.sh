@@ -1,18 +1,25 @@
 #!/usr/bin/env bash
 # The measurements behind checkpoints/README.md for one env: the expert, then plain vs Falcon (the checkpoint's
-# recommended parameters) for each solver on the 50 test seeds 100000-100049, then the env's plots.
-# Usage: bash scripts/modelcard.sh ENV (pusht | blockpush). Output in results/ENV_*.
+# recommended parameters) for each solver on the 50 test seeds 100000-100049, the committed summary
+# checkpoints/ENV/scores.json and the score table it renders into checkpoints/README.md, then the env's plots.
+# Usage: bash scripts/modelcard.sh ENV (pusht, blockpush, lift, can or square). Raw output in results/ENV_*.
+# SKIP_EXPERT=1 skips the expert run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV=${1:-pusht}
 WORKERS=${WORKERS:-2}
 mkdir -p results
-.venv/bin/falcon expert "$ENV" --episodes 100 --workers "$WORKERS" | tee "results/${ENV}_expert.txt"
+SLUG=${ENV//\//-}
+[ -n "${SKIP_EXPERT:-}" ] || .venv/bin/falcon expert "$ENV" --episodes 100 --workers "$WORKERS" \
+  | tee "results/${SLUG}_expert.txt"
 for solver in ddpm ddim dpmsolver; do
-  .venv/bin/falcon eval "$ENV" --solver "$solver" --compare --episodes 50 --workers "$WORKERS" \
-    --json "results/${ENV}_$solver.json" \
-    | tee "results/${ENV}_$solver.txt"
+  .venv/bin/falcon eval "$ENV" --solver "$solver" --compare --episodes 50 --workers "$WORKERS" --threads 1 \
+    --json "results/${SLUG}_$solver.json" \
+    | tee "results/${SLUG}_$solver.txt"
 done
+.venv/bin/python -m falcon_cli.model_card summarize "$ENV" results/"${SLUG}"_{ddpm,ddim,dpmsolver}.json \
+  --command "falcon eval $ENV --solver S --compare --episodes 50 --workers $WORKERS --threads 1 (S: ddpm, ddim, dpmsolver)"
+.venv/bin/python -m falcon_cli.model_card render
 case "$ENV" in
   pusht)
     .venv/bin/falcon plot diversity pusht --out results/pusht_diversity.png

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from envs.blockpush import blockpush_outcome, unique_reward_sum
 from falcon_cli.modes import bootstrap_jsd, entropy_bits, jensen_shannon_bits, mode_counts, mode_report, permutation_p
-from falcon_cli.registry import blockpush_outcome, unique_reward_sum
 
 LABELS = ("1-1", "1-2", "2-1", "2-2")
 

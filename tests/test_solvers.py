@@ -75,11 +75,14 @@ def test_full_chain_matches_diffusers(name, cls, options, steps):
             step = scheduler.step
             scheduler.step = lambda *a, **k: step(*a, eta=eta, **k)
         ref = _diffusers_chain(policy, scheduler, obs, x, torch.Generator().manual_seed(7))
-    solver = make_solver(name, policy.alphas_cumprod, steps, eta=eta, **options)
+    solver = make_solver(name, policy.alphas_cumprod, steps, **({"eta": eta} if name == "ddim" else {}), **options)
     ours = sample_chunk(policy, obs, solver, init_latents=x, generator=torch.Generator().manual_seed(7))
     err = (ours - ref).abs().max().item()
-    print(f"\n[parity] {name} steps={steps} eta={eta} {options}: max abs error {err:.2e}")
-    assert err < 1e-5, f"{name} {options} max abs error {err:.2e}"
+    # float32 parity: 1e-5 absolute, or a few ulps of the chain's magnitude (unclipped chains reach |x| ~ 5e3,
+    # where one ulp is 5e-4, and torch's float32 sqrt is not correctly rounded on every CPU, numpy's is)
+    tol = max(1e-5, 1e-6 * ref.abs().max().item())
+    print(f"\n[parity] {name} steps={steps} eta={eta} {options}: max abs error {err:.2e} (tolerance {tol:.1e})")
+    assert err < tol, f"{name} {options} max abs error {err:.2e}"
 
 
 @pytest.mark.parametrize("name", ["ddpm", "ddim", "dpmsolver++"])
@@ -125,7 +128,32 @@ def test_solver_rejects_bad_arguments():
     ac = make_alphas_cumprod(100)
     with pytest.raises(ValueError, match="unknown solver"):
         make_solver("euler", ac)
+    with pytest.raises(ValueError, match="DDPM takes no option 'eta'"):
+        make_solver("ddpm", ac, eta=0.5)  # an option of another solver is refused, not dropped
+    with pytest.raises(ValueError, match="num_inference_steps"):
+        make_solver("ddim", ac, 0)  # 0 steps is an error, not "the default"
     with pytest.raises(ValueError, match="num_inference_steps"):
         make_solver("ddim", ac, 101)
     with pytest.raises(ValueError, match="timestep_spacing"):
         make_solver("ddim", ac, 10, timestep_spacing="karras")
+
+
+def test_one_registry_names_every_solver_the_same_everywhere():
+    from wrappers.solvers import SOLVER_CHOICES, SOLVER_REGISTRY, scheduler_options, solver_info
+
+    ac = make_alphas_cumprod(100)
+    for alias in ("dpmsolver", "DPM", "dpm-solver++", "dpmsolver++"):
+        assert solver_info(alias).name == "dpmsolver++"
+        assert make_solver(alias, ac).num_steps == 16
+    assert make_solver("ddpm", ac).num_steps == 100 == solver_info("ddpm").steps(100)  # every train step
+    assert make_solver("ddpm", make_alphas_cumprod(50)).num_steps == 50
+    assert set(SOLVER_REGISTRY) == {"ddpm", "ddim", "dpmsolver++"} and "dpmsolver" in SOLVER_CHOICES
+    # a checkpoint's scheduler config serves every solver: each takes the keys it knows
+    config = {"set_alpha_to_one": True, "steps_offset": 1, "timestep_spacing": "leading"}
+    assert scheduler_options("ddpm", config) == {"steps_offset": 1, "timestep_spacing": "leading"}
+    assert scheduler_options("ddim", config) == config
+    for info in SOLVER_REGISTRY.values():  # every documented option is one the class takes
+        import inspect
+
+        params = set(inspect.signature(info.cls.__init__).parameters)
+        assert set(info.options) <= params, (info.name, set(info.options) - params)

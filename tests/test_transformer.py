@@ -7,9 +7,9 @@ import torch
 from cli_helpers import run_ok
 
 from checkpoints import load_policy
-from checkpoints.policy import UnetPolicy, save_policy
+from checkpoints.policy import DiffusionPolicy, save_policy
+from checkpoints.training import model_config
 from checkpoints.transformer import TransformerForDiffusion
-from falcon_cli.train import model_config
 from wrappers import FalconActionChunkWrapper, FalconConfig
 
 T_P, T_O, D_A, D_O = 5, 3, 2, 16
@@ -69,7 +69,7 @@ def test_checkpoint_round_trip_keeps_the_transformer(tmp_path):
 
 def test_falcon_runs_with_one_executed_action_per_decision():
     """T_a = 1 (Diffusion Policy's BlockPush setting): the reference is the previous chunk's last T_p - 1 actions."""
-    policy = UnetPolicy(_config(), _net())
+    policy = DiffusionPolicy(_config(), _net())
     agent = FalconActionChunkWrapper(policy, solver="ddim", num_inference_steps=10, falcon=FalconConfig(), seed=0)
     agent.reset()
     obs = torch.zeros(D_O).numpy()

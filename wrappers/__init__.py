@@ -5,6 +5,7 @@ Depends on torch, numpy and gymnasium only; knows nothing of envs or the CLI.
 
 from .agent import FalconActionChunkWrapper
 from .buffer import LatentBuffer
+from .decision import DecisionRecord, DecisionTotals
 from .falcon import FalconConfig, chunk_distance, select_start, shift_latents, tweedie
 from .protocol import ChunkedDiffusionPolicy, FalconInputError, PolicySpec
 from .sampling import denoise, sample_chunk
@@ -17,6 +18,8 @@ __all__ = [
     "DDIMSolver",
     "DDPMSolver",
     "DPMSolverPP",
+    "DecisionRecord",
+    "DecisionTotals",
     "FalconActionChunkWrapper",
     "FalconConfig",
     "FalconInputError",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -11,6 +12,7 @@ import numpy as np
 import torch
 
 from .buffer import LatentBuffer
+from .decision import DecisionRecord, DecisionTotals
 from .falcon import FalconConfig, chunk_distance, select_start, shift_latents, tweedie
 from .protocol import FalconInputError, PolicySpec
 from .sampling import denoise, predict_noise_checked
@@ -56,6 +58,11 @@ class FalconActionChunkWrapper:
     the envs that decide together). Falcon off, or ``delta=1``, samples exactly as the plain solver.
     ``action_steps`` overrides the policy's T_a (execute fewer actions per chunk: more closed-loop).
 
+    Each env decision is recorded as a ``DecisionRecord`` (one schema on every path; see ``wrappers.decision``).
+    The agent keeps the last ``stats_window`` of them (None: every one, an opt-in full log) as
+    ``decision_records`` and, as dicts, ``decision_stats``; ``decision_totals`` sums every decision since the
+    agent was made (or ``clear_decision_stats()``) in constant memory. ``reset`` keeps all of them.
+
     Example::
 
         import gymnasium as gym
@@ -68,7 +75,7 @@ class FalconActionChunkWrapper:
         while not done:
             obs, reward, terminated, truncated, info = env.step(agent.act(obs))
             done = terminated or truncated
-        mean_nfe = np.mean([d["nfe"] for d in agent.decision_stats])
+        mean_nfe = agent.decision_totals.mean_nfe
     """
 
     def __init__(
@@ -82,6 +89,7 @@ class FalconActionChunkWrapper:
         solver_options: dict | None = None,
         warm_start: WarmStartConfig | None = None,
         action_steps: int | None = None,
+        stats_window: int | None = 1000,
     ) -> None:
         self.policy = policy
         self.spec = PolicySpec.of(policy, action_steps)
@@ -98,10 +106,16 @@ class FalconActionChunkWrapper:
         if warm_start is not None and warm_start.steps > self.solver.num_steps:
             raise FalconInputError(f"warm_start.steps {warm_start.steps} exceeds the solver's {self.solver.num_steps}")
         self.warm_start = warm_start
+        if stats_window is not None and (
+            isinstance(stats_window, bool) or not isinstance(stats_window, int | np.integer) or stats_window < 1
+        ):
+            raise FalconInputError(f"stats_window must be a positive int or None (keep all), got {stats_window!r}")
+        self.stats_window = None if stats_window is None else int(stats_window)
         self.seed = seed
         self.device = torch.device(device)
         self.num_envs: int | None = None
-        self.decision_stats: list[dict] = []
+        self._records: deque[DecisionRecord] = deque(maxlen=self.stats_window)
+        self.decision_totals = DecisionTotals()
         self._envs: list[_EnvState] = []
         self._pending_seed: int | Sequence[int] | None = seed
         self._hist = torch.empty(0)
@@ -159,6 +173,22 @@ class FalconActionChunkWrapper:
         """Memory held by all latent buffers (bytes)."""
         return sum(e.buffer.nbytes for e in self._envs if e.buffer is not None)
 
+    # ------------------------------------------------------------------ statistics
+    @property
+    def decision_records(self) -> list[DecisionRecord]:
+        """The last ``stats_window`` decision records, oldest first (the records themselves, not copies)."""
+        return list(self._records)
+
+    @property
+    def decision_stats(self) -> list[dict]:
+        """The last ``stats_window`` decisions as dicts (``DecisionRecord.to_dict()``), oldest first."""
+        return [r.to_dict() for r in self._records]
+
+    def clear_decision_stats(self) -> None:
+        """Forget the recorded decisions and restart ``decision_totals`` (e.g. after a warm-up)."""
+        self._records.clear()
+        self.decision_totals = DecisionTotals()
+
     # ------------------------------------------------------------------ acting
     def act(self, obs: np.ndarray | Sequence[float] | torch.Tensor) -> np.ndarray:
         """Return the action for ONE env step: [D_a] for obs [D_o], or [N, D_a] for a batch [N, D_o]."""
@@ -214,35 +244,20 @@ class FalconActionChunkWrapper:
 
     # ------------------------------------------------------------------ one decision
     def _decide(self, rows: list[int]) -> None:
+        """One decision for the envs ``rows``: select starts -> denoise -> unnormalize -> store -> record."""
         t0 = time.perf_counter()
-        spec, solver, cfg = self.spec, self.solver, self.falcon
+        spec, solver = self.spec, self.solver
         n, m = len(rows), solver.num_steps
         envs = [self._envs[r] for r in rows]
         obs = self._hist[rows]
-        start = torch.full((n,), m, dtype=torch.long)
-        x = torch.empty((n, spec.horizon, spec.latent_dim))
-        stats = [self._blank_stats(r, e, cfg is not None) for r, e in zip(rows, envs, strict=True)]
+        records = [DecisionRecord(env=r, step=e.t, decision=e.decisions) for r, e in zip(rows, envs, strict=True)]
 
-        scored: list[int] = []
         tf = time.perf_counter()
-        if cfg is not None:
-            for j, e in enumerate(envs):
-                explore = cfg.delta > 0 and float(torch.rand((), generator=e.falcon_gen)) < cfg.delta
-                stats[j]["explored"] = explore or e.reference is None
-                if not stats[j]["explored"]:
-                    scored.append(j)
-        picked, score_net = self._score_and_select(scored, envs, obs, stats) if scored else ({}, 0.0)
-        if self.warm_start is not None:
-            picked = self._warm_starts(envs, stats)
-        for j, e in enumerate(envs):
-            if j in picked:
-                x[j], start[j] = picked[j]
-            else:
-                x[j] = self._noise(e)
-        record = record_tail = None
-        if cfg is not None or (self.warm_start is not None and self.warm_start.source == "chain"):
-            record = torch.empty((n, m, spec.horizon, spec.latent_dim))
-            record_tail = torch.empty((n, m, spec.latent_dim))
+        x, start, score_net = self._select_starts(envs, obs, records)
+        chain = chain_tail = None  # every latent the chains visit, for the buffer or the chain warm start
+        if self.falcon is not None or (self.warm_start is not None and self.warm_start.source == "chain"):
+            chain = torch.empty((n, m, spec.horizon, spec.latent_dim))
+            chain_tail = torch.empty((n, m, spec.latent_dim))
         falcon_s = time.perf_counter() - tf - score_net
 
         clean = denoise(
@@ -252,64 +267,78 @@ class FalconActionChunkWrapper:
             x,
             start,
             lambda rr: torch.stack([self._noise(envs[int(r)]) for r in rr]),
-            record,
-            record_tail,
+            chain,
+            chain_tail,
         )
         actions = clean[:, spec.action_start : spec.action_start + spec.action_steps, : spec.action_dim]
         actions = self.policy.unnormalize_action(actions).to(torch.float32).cpu().numpy()
         references = clean[:, spec.action_steps :, : spec.action_dim].clone()
 
         tf = time.perf_counter()
-        if cfg is not None:
-            for j, e in enumerate(envs):
-                s = int(start[j])
-                grid = torch.arange(1, s + 1)
-                e.buffer.insert(record[j, :s], grid, solver.timestep_at(grid), record_tail[j, :s], e.t)
-        if self.warm_start is not None:
-            for j, e in enumerate(envs):
-                e.warm = clean[j].clone() if self.warm_start.source == "chunk" else record[j, self.warm_start.steps - 1]
-                e.warm_step = e.t
+        self._store(envs, start, clean, chain, chain_tail)
         falcon_s += time.perf_counter() - tf
         latency = (time.perf_counter() - t0) * 1e3
         start_t = solver.timestep_at(start).tolist()
-        for j, e in enumerate(envs):
+        for j, (e, rec) in enumerate(zip(envs, records, strict=True)):
             e.reference = references[j]
             e.queue[:] = actions[j]
             e.queue_pos = 0
             e.decisions += 1
-            st = stats[j]
-            st.update(
-                nfe_denoise=int(start[j]),
-                start_index=int(start[j]),
-                start_timestep=start_t[j],
-                latency_ms=latency,
-                falcon_ms=falcon_s * 1e3,
-                score_net_ms=score_net * 1e3,
-                batch_envs=n,
-            )
-            st["nfe"] = st["nfe_denoise"] + st["nfe_score"]
-            self.decision_stats.append(st)
+            s = int(start[j])
+            rec.nfe_denoise = rec.start_index = s
+            rec.nfe = s + rec.nfe_score
+            rec.start_timestep = start_t[j]
+            rec.batch_envs = n
+            rec.latency_ms = latency
+            rec.falcon_ms = falcon_s * 1e3
+            rec.score_net_ms = score_net * 1e3
+            self._records.append(rec)
+            self.decision_totals.add(rec)
 
-    def _blank_stats(self, row: int, env: _EnvState, falcon_on: bool) -> dict:
-        return {
-            "env": row,
-            "step": env.t,
-            "decision": env.decisions,
-            "nfe": 0,
-            "nfe_denoise": 0,
-            "nfe_score": 0,
-            "score_batch": 0,
-            "start_index": 0,
-            "start_timestep": 0,
-            "source_step": None,
-            "explored": falcon_on,
-            "empty_candidates": False,
-            "candidates": 0,
-            "min_distance": None,
-            "latency_ms": 0.0,
-        }
+    def _select_starts(
+        self, envs: list[_EnvState], obs: torch.Tensor, records: list[DecisionRecord]
+    ) -> tuple[torch.Tensor, torch.Tensor, float]:
+        """Where each deciding env's chain starts: Falcon's scored selection, the warm-start baseline, or fresh noise.
 
-    def _warm_starts(self, envs: list[_EnvState], stats: list[dict]) -> dict[int, tuple[torch.Tensor, int]]:
+        Returns the start latents [n, T_p, L], their grid indices [n] (``num_steps`` = fresh Gaussian noise) and
+        the seconds of the (single, batched) scoring network call; fills the records' selection fields.
+        """
+        n = len(envs)
+        start = torch.full((n,), self.solver.num_steps, dtype=torch.long)
+        x = torch.empty((n, self.spec.horizon, self.spec.latent_dim))
+        picked: dict[int, tuple[torch.Tensor, int]] = {}
+        score_net = 0.0
+        if self.falcon is not None:
+            picked, score_net = self._falcon_starts(envs, obs, records)
+        elif self.warm_start is not None:
+            picked = self._warm_starts(envs, records)
+        for j, e in enumerate(envs):
+            if j in picked:
+                x[j], start[j] = picked[j]
+            else:
+                x[j] = self._noise(e)
+        return x, start, score_net
+
+    def _store(
+        self,
+        envs: list[_EnvState],
+        start: torch.Tensor,
+        clean: torch.Tensor,
+        chain: torch.Tensor | None,
+        chain_tail: torch.Tensor | None,
+    ) -> None:
+        """Keep what the next decisions restart from: the chains in Falcon's buffers, or the warm-start source."""
+        if self.falcon is not None:
+            for j, e in enumerate(envs):
+                s = int(start[j])
+                grid = torch.arange(1, s + 1)
+                e.buffer.insert(chain[j, :s], grid, self.solver.timestep_at(grid), chain_tail[j, :s], e.t)
+        if self.warm_start is not None:
+            for j, e in enumerate(envs):
+                e.warm = clean[j].clone() if self.warm_start.source == "chunk" else chain[j, self.warm_start.steps - 1]
+                e.warm_step = e.t
+
+    def _warm_starts(self, envs: list[_EnvState], records: list[DecisionRecord]) -> dict[int, tuple[torch.Tensor, int]]:
         """Warm-start baseline: every env with a previous decision starts at the fixed grid index."""
         ws = self.warm_start
         ab = float(self.solver.alphas_cumprod[self.solver.timestep_at(torch.tensor(ws.steps))])
@@ -321,11 +350,24 @@ class FalconActionChunkWrapper:
                 out[j] = (noised(shifted_chunk(e.warm, e.t - e.warm_step), ab, self._noise(e)), ws.steps)
             else:
                 out[j] = (e.warm, ws.steps)
-            stats[j]["source_step"] = e.warm_step
+            records[j].source_step = e.warm_step
         return out
 
+    def _falcon_starts(
+        self, envs: list[_EnvState], obs: torch.Tensor, records: list[DecisionRecord]
+    ) -> tuple[dict[int, tuple[torch.Tensor, int]], float]:
+        """Falcon: explore (probability ``delta``, or no reference yet) or score the buffer; {row: start}, seconds."""
+        cfg = self.falcon
+        scored: list[int] = []
+        for j, e in enumerate(envs):
+            explore = cfg.delta > 0 and float(torch.rand((), generator=e.falcon_gen)) < cfg.delta
+            records[j].explored = explore or e.reference is None
+            if not records[j].explored:
+                scored.append(j)
+        return self._score_and_select(scored, envs, obs, records) if scored else ({}, 0.0)
+
     def _score_and_select(
-        self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor, stats: list[dict]
+        self, scored: list[int], envs: list[_EnvState], obs: torch.Tensor, records: list[DecisionRecord]
     ) -> tuple[dict[int, tuple[torch.Tensor, int]], float]:
         """Score every eligible buffered latent of the ``scored`` envs in ONE network call; pick starts.
 
@@ -340,7 +382,7 @@ class FalconActionChunkWrapper:
             if cfg.score_stride > 1 and len(keep) > 1:  # every s-th noise level, lowest first
                 keep = keep[torch.argsort(b.timestep[keep], stable=True)][:: cfg.score_stride]
             if len(keep) == 0:
-                stats[j]["empty_candidates"] = True
+                records[j].empty_candidates = True
                 continue
             lat, ts, gi = b.latents[keep], b.timestep[keep], b.grid_index[keep]
             ab = self.solver.alphas_cumprod[ts]
@@ -365,18 +407,16 @@ class FalconActionChunkWrapper:
             d = chunk_distance(est[offset : offset + k], envs[j].reference, cfg.dist)
             offset += k
             choice, ncand = select_start(d, pts, cfg.epsilon, cfg.kappa, envs[j].falcon_gen)
-            st = stats[j]
-            st.update(
-                nfe_score=1,
-                score_batch=k,
-                candidates=ncand,
-                min_distance=float(d.min()),
-                score_call_batch=len(ts),
-                empty_candidates=choice is None,
-            )
+            rec = records[j]
+            rec.nfe_score = 1
+            rec.score_batch = k
+            rec.score_call_batch = len(ts)
+            rec.candidates = ncand
+            rec.min_distance = float(d.min())
+            rec.empty_candidates = choice is None
             if choice is not None:
                 picked[j] = (plat[choice], int(pgi[choice]))
-                st["source_step"] = int(pstep[choice])
+                rec.source_step = int(pstep[choice])
         return picked, net_s
 
     # the wrapper passes itself to `denoise` so the network runs on `device`

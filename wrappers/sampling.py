@@ -8,7 +8,7 @@ from typing import Any
 import torch
 
 from .protocol import FalconInputError, PolicySpec
-from .solvers import Solver, make_solver
+from .solvers import Solver, make_solver, scheduler_options
 
 NoiseFn = Callable[[torch.Tensor], torch.Tensor]
 
@@ -106,7 +106,7 @@ def sample_chunk(
             f"obs must have shape [B, {spec.obs_steps}, {spec.obs_dim}] (normalized), got {tuple(obs.shape)}"
         )
     if isinstance(solver, str):
-        options = {"clip_sample": spec.clip_sample, **spec.scheduler_config}
+        options = {"clip_sample": spec.clip_sample, **scheduler_options(solver, spec.scheduler_config)}
         solver = make_solver(solver, policy.alphas_cumprod, num_inference_steps, **options)
     shape = (obs.shape[0], spec.horizon, spec.latent_dim)
     if init_latents is None:

@@ -1,0 +1,134 @@
+"""What a benchmark task is, declared once beside its env: ids, dims, horizons, success and score rules, expert,
+demo layout and the paper's figures.
+
+Each env module declares the ``TaskSpec`` of its task(s) (``envs.pusht.TASK``, ``envs.robomimic.TASKS``, ...);
+``envs`` registers the Gymnasium ids from them and the CLI looks them up (``envs.task_specs()``). Adding an env means
+one env module with its spec (and its expert). Nothing here imports a simulator.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import partial
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+
+def max_reward(rewards: list[float]) -> float:
+    """Diffusion Policy's runner score: the largest step reward of the episode.
+
+    >>> max_reward([0.0, 0.4, 1.0, 0.2])
+    1.0
+    """
+    return float(max(rewards))
+
+
+def demo_obs(data: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The policy observation of a demo whose zarr ``obs`` array already is it."""
+    return data["obs"]
+
+
+def same_obs(obs: np.ndarray) -> np.ndarray:
+    """An env whose observation is the policy observation as it is."""
+    return obs
+
+
+def _frozen(d: Mapping | None = None) -> Mapping:
+    return MappingProxyType(dict(d or {}))
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One benchmark task: everything the CLI, the loaders and the reports need to know about it.
+
+    Args:
+        name: the CLI's name (``pusht``, ``lift``, ``metaworld/hammer-v3``): checkpoints, demos and results use it.
+        env_id: the Gymnasium id (registered by ``envs``).
+        entry_point: ``module:Class`` of the env.
+        obs_dim: policy observation size (what the env's ``obs_from_env`` returns).
+        action_dim: action size.
+        max_steps: episode horizon, Diffusion Policy's runner ``max_steps`` for the task (the paper's protocol).
+        success_rule: in words, when an episode counts as a success (``success_name`` names the measure).
+        env_kwargs: keyword arguments ``falcon eval`` passes to ``gymnasium.make`` (e.g. end at success).
+        register_kwargs: keyword arguments registered with the id (fixed per id, e.g. the RoboMimic task).
+        obs_type: the observation type a checkpoint for this task must have been trained on.
+        expert: ``module:function`` of the scripted expert's episode function ``f(*expert_args, seed, ...)``
+            (None: no expert); imported only when used.
+        expert_args: positional arguments bound before the seed (e.g. the RoboMimic task name).
+        expert_name: the expert as the demo files and reports name it.
+        data_keys: the zarr arrays a demo file holds (Diffusion Policy's layout).
+        obs_from_data: demo arrays -> policy observations [N, obs_dim].
+        obs_from_env: env observation -> policy observation.
+        abs_from_data: demo arrays -> absolute actions, for ``falcon train --abs-action`` (None: not offered).
+        score: step rewards -> episode score.
+        outcome: (step rewards, last info) -> extra per-episode fields (``p1``, ``mode``, ...), or None.
+        modes: mode labels for the multimodality report (empty: none).
+        mode_of: an episode's mode label from its info (or an expert episode's record), or None.
+        success_name: the per-episode field that is the success measure (``success``, or ``p2`` for BlockPush).
+        dp_tasks: Diffusion Policy task names whose checkpoints are for this task.
+        paper: the paper's figures per base solver: ``{solver: {"steps": N, "speedup": x, ...}}``.
+
+    Example::
+
+        >>> spec = TaskSpec("toy", "falcon/Toy-v0", "toy:Env", obs_dim=3, action_dim=1, max_steps=50,
+        ...                 success_rule="reward 1")
+        >>> spec.has_expert, spec.score([0.0, 1.0])
+        (False, 1.0)
+    """
+
+    name: str
+    env_id: str
+    entry_point: str
+    obs_dim: int
+    action_dim: int
+    max_steps: int
+    success_rule: str
+    env_kwargs: Mapping[str, Any] = field(default_factory=_frozen)
+    register_kwargs: Mapping[str, Any] = field(default_factory=_frozen)
+    obs_type: str = "state"
+    expert: str | None = None
+    expert_args: tuple = ()
+    expert_name: str = ""
+    data_keys: tuple[str, ...] = ("obs", "action")
+    obs_from_data: Callable[[Mapping[str, np.ndarray]], np.ndarray] = demo_obs
+    obs_from_env: Callable[[np.ndarray], np.ndarray] = same_obs
+    abs_from_data: Callable[[Mapping[str, np.ndarray]], np.ndarray] | None = None
+    score: Callable[[list[float]], float] = max_reward
+    outcome: Callable[[list[float], dict], dict] | None = None
+    modes: tuple[str, ...] = ()
+    mode_of: Callable[[Mapping[str, Any]], str | None] | None = None
+    success_name: str = "success"
+    dp_tasks: tuple[str, ...] = ()
+    paper: Mapping[str, Mapping[str, Any]] = field(default_factory=_frozen)
+
+    def __post_init__(self) -> None:
+        for name in ("env_kwargs", "register_kwargs", "paper"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def has_expert(self) -> bool:
+        """Whether a scripted expert exists (``falcon expert`` / ``falcon collect``)."""
+        return self.expert is not None
+
+    @property
+    def expert_episode(self) -> Callable[..., dict]:
+        """The expert's episode function with ``expert_args`` bound: ``f(seed, ...) -> episode dict`` (picklable)."""
+        if self.expert is None:
+            raise LookupError(f"{self.name} has no scripted expert")
+        module, _, func = self.expert.partition(":")
+        fn = getattr(importlib.import_module(module), func)
+        return partial(fn, *self.expert_args) if self.expert_args else fn
+
+    def paper_figure(self, solver: str, steps: int) -> Mapping[str, Any]:
+        """The paper's figures for ``solver`` when it used ``steps`` steps (empty if the paper has none).
+
+        >>> TaskSpec("t", "i", "m:C", 1, 1, 10, "-", paper={"ddpm": {"steps": 100, "speedup": 2.8}}).paper_figure(
+        ...     "ddpm", 100)["speedup"]
+        2.8
+        """
+        fig = self.paper.get(solver, {})
+        return fig if fig.get("steps") == steps else {}

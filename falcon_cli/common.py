@@ -1,0 +1,154 @@
+"""What the commands share between options and runs: solver names and steps, checked checkpoints, Falcon parameters.
+
+Every function turns a user mistake into a one-line usage error (Typer's exit code 2), never a traceback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from .registry import cli_name, get_task
+from .ui import console, progress_bar
+
+FALCON_PARAMS = ("epsilon", "delta", "k_min", "buffer_size", "kappa", "shift", "score_stride")
+
+
+def solver_key(name: str, option: str = "--solver") -> str:
+    """The canonical solver name for a user's ``name`` (an alias or any case), or a usage error.
+
+    >>> solver_key("DPMSolver")
+    'dpmsolver++'
+    """
+    from wrappers.solvers import solver_info
+
+    try:
+        return solver_info(name).name
+    except ValueError as e:
+        raise typer.BadParameter(f"{option}: {e}") from None
+
+
+def parse_solvers(text: str) -> list[str]:
+    """``"ddpm,ddim,dpmsolver"`` -> canonical names, in order (``--solvers`` of the benchmarks)."""
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise typer.BadParameter(f"--solvers needs at least one solver name, got {text!r}")
+    return [solver_key(n, "--solvers") for n in names]
+
+
+def solver_steps(solver: str, policy: Any, steps: int | None = None) -> int:
+    """The step count of a run: ``steps``, or the registry's default for ``solver`` on ``policy``'s schedule."""
+    from wrappers.solvers import solver_info
+
+    return solver_info(solver).steps(len(policy.alphas_cumprod), steps)
+
+
+def falcon_params(policy: Any, solver: str, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The checkpoint's recommended Falcon parameters for ``solver``, with CLI overrides (not None) on top."""
+    from wrappers import FalconConfig
+
+    rec = (policy.recommended_falcon() or {}).get(solver, {})
+    base = FalconConfig(**rec).to_dict()
+    base.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return FalconConfig(**base).to_dict()
+    except ValueError as e:  # FalconInputError: an out-of-range option
+        raise typer.BadParameter(str(e)) from None
+
+
+def load_checked(env: str, ckpt: Path) -> Any:
+    """Load ``ckpt`` and refuse one made for another env or observation type (a clear message, exit code 2)."""
+    from checkpoints import CheckpointError
+
+    try:
+        return _load_checked(env, ckpt)
+    except CheckpointError as e:
+        console.print(f"[bold red]error:[/] {e}")
+        raise typer.Exit(code=2) from e
+
+
+def _load_checked(env: str, ckpt: Path) -> Any:
+    from checkpoints import CheckpointError, load_policy
+
+    task = get_task(env)
+    policy = load_policy(ckpt)
+    got_env, got_obs = policy.config.get("env"), policy.config.get("obs_type")
+    if got_env != env or got_obs != task.obs_type:
+        raise CheckpointError(
+            f"{ckpt} was made for env {got_env!r} with {got_obs!r} observations, "
+            f"but `falcon eval {env}` needs env {env!r} with {task.obs_type!r} observations"
+        )
+    if (policy.obs_dim, policy.action_dim) != (task.obs_dim, task.action_dim):
+        raise CheckpointError(
+            f"{ckpt} takes {policy.obs_dim}-dim observations and gives {policy.action_dim}-dim actions, "
+            f"but {env} has {task.obs_dim}-dim observations and {task.action_dim}-dim actions"
+        )
+    return policy
+
+
+def checkpoint_for(env: str, ckpt: Path | None) -> Path:
+    """``ckpt``, or the checkpoint bundled for ``env``; a clear error (exit 2) when there is none."""
+    from checkpoints import bundled
+
+    if ckpt is not None:
+        return ckpt
+    if not (bundled(env) / "config.json").exists():
+        name = cli_name(env)
+        dp = "" if env.startswith("metaworld/") else f", or a Diffusion Policy {env}_lowdim .ckpt"
+        console.print(
+            f"[bold red]error:[/] no checkpoint is bundled for {name} yet; pass --ckpt (ours{dp}), "
+            f"or make one with `falcon collect {name}` and `falcon train {name}`"
+        )
+        raise typer.Exit(code=2)
+    return bundled(env)
+
+
+def bundled_envs() -> list[str]:
+    """Envs whose bundled checkpoint exists (the fixed-name tasks, then the MetaWorld ones)."""
+    from checkpoints import bundled
+
+    from .registry import METAWORLD_TASKS, eval_envs
+
+    names = [*eval_envs(), *(f"metaworld/{t}" for t in METAWORLD_TASKS)]
+    return [env for env in names if (bundled(env) / "config.json").exists()]
+
+
+def check_action_steps(policy: Any, action_steps: int) -> int:
+    """``action_steps`` if the policy's horizon can execute that many per chunk, else a clear --action-steps error."""
+    from wrappers import FalconInputError, PolicySpec
+
+    try:
+        PolicySpec.of(policy, action_steps)
+    except FalconInputError as e:
+        raise typer.BadParameter(f"--action-steps {action_steps}: {e}") from None
+    return action_steps
+
+
+def slug(env: str) -> str:
+    """File-name form of an env name (``metaworld/hammer-v3`` -> ``metaworld-hammer-v3``).
+
+    >>> slug("metaworld/hammer-v3")
+    'metaworld-hammer-v3'
+    """
+    return env.replace("/", "-")
+
+
+def run_expert(episode_fn: Callable[[int], dict], seeds: list[int], workers: int, label: str) -> list[dict]:
+    """Run ``episode_fn`` over ``seeds`` on ``workers`` processes with a progress bar (results in seed order)."""
+    out: list[dict] = []
+    with progress_bar() as bar:
+        task = bar.add_task(label, total=len(seeds))
+        if workers <= 1:
+            for s in seeds:
+                out.append(episode_fn(s))
+                bar.advance(task)
+        else:
+            with get_context("spawn").Pool(workers) as pool:
+                for r in pool.imap(episode_fn, seeds, chunksize=1):
+                    out.append(r)
+                    bar.advance(task)
+    return out

@@ -1,0 +1,178 @@
+"""``falcon eval ENV``: a checkpoint on an env, plain solver vs Falcon, with the NFE / speedup / success report.
+
+``falcon eval metaworld --task T`` evaluates one MetaWorld task, ``--all`` every bundled one with a summary table.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from . import options as o
+from .common import FALCON_PARAMS, check_action_steps, checkpoint_for, falcon_params, load_checked, solver_key
+from .common import solver_steps as _solver_steps
+from .eval_report import compare_modes, show
+from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
+from .runner import RunSpec, run_arm
+from .summary import summarize
+from .ui import console, progress_bar
+
+
+@dataclass
+class EvalOptions:
+    """One `falcon eval` run's options (the CLI's, or a caller's): what to run, on which seeds, where to write.
+
+    Falcon parameters left None take the checkpoint's recommended values.
+    """
+
+    ckpt: Path | None = None
+    solver: str = "ddpm"
+    steps: int | None = None
+    falcon: bool = True
+    epsilon: float | None = None
+    delta: float | None = None
+    k_min: int | None = None
+    buffer_size: int | None = None
+    kappa: float | None = None
+    shift: bool | None = None
+    score_stride: int | None = None
+    action_steps: int | None = None
+    episodes: int = 50
+    seed: int = TEST_SEED_START
+    compare: bool = False
+    json_path: Path | None = None
+    resume: bool = False
+    video: Path | None = None
+    workers: int = 2
+    threads: int | None = None
+
+    def falcon_overrides(self) -> dict:
+        """The Falcon parameters given on the command line (None: not given)."""
+        return {k: getattr(self, k) for k in FALCON_PARAMS}
+
+
+def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
+    """Run the arms of one `falcon eval ENV`, print the report, write the JSON; return (arm, summary) rows."""
+    task = get_task(env)  # an unknown env or task is named before anything else
+    ckpt = checkpoint_for(env, opts.ckpt)
+    key = solver_key(opts.solver)
+    policy = load_checked(env, ckpt)
+    n = _solver_steps(key, policy, opts.steps)
+    params = falcon_params(policy, key, opts.falcon_overrides())
+    action_steps = opts.action_steps
+    extra = {} if action_steps is None else {"action_steps": check_action_steps(policy, action_steps)}
+    arms = []
+    if opts.compare or not opts.falcon:
+        arms.append(RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra)))
+    if opts.compare or opts.falcon:
+        arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
+    seeds = list(range(opts.seed, opts.seed + opts.episodes))
+    json_path = opts.json_path
+    log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{env}.episodes.jsonl")
+    log.parent.mkdir(parents=True, exist_ok=True)
+    if not opts.resume and log.exists():
+        log.unlink()
+    rows, runs = [], []
+    video = str(opts.video) if opts.video else None
+    with progress_bar() as progress:
+        for spec in arms:
+            eps = run_arm(env, str(ckpt), spec, seeds, opts.workers, log, opts.resume, video, progress, opts.threads)
+            summary = summarize(eps, n, task.modes)
+            rows.append((spec, summary))
+            runs.append({"solver": key, "steps": n, "falcon": spec.falcon, "summary": summary, "episodes": eps})
+    compared = None
+    if task.modes and opts.compare:
+        compared = compare_modes(runs[0]["episodes"], runs[1]["episodes"], task.modes)
+    show(env, ckpt, rows, compared)
+    if action_steps is not None:
+        console.print(f"T_a = {action_steps} actions per chunk (the checkpoint's: {policy.action_steps})")
+    if opts.falcon and params:
+        console.print(f"Falcon parameters: {params}")
+    if json_path:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        record = {
+            "env": env,
+            "checkpoint": str(ckpt),
+            "seeds": [opts.seed, opts.seed + opts.episodes - 1],
+            "action_steps": action_steps or policy.action_steps,
+            "runs": runs,
+            **({"modes_plain_vs_falcon": compared} if compared else {}),
+        }
+        json_path.write_text(json.dumps(record))
+        console.print(f"wrote {json_path}")
+    return rows
+
+
+def _metaworld_all(opts: EvalOptions) -> None:
+    """Every MetaWorld task with a bundled checkpoint: the report per task, then one table beside the paper."""
+    from checkpoints import bundled
+
+    tasks = [t for t in METAWORLD_TASKS if (bundled(f"metaworld/{t}") / "config.json").exists()]
+    if not tasks:
+        console.print("[bold red]error:[/] no MetaWorld checkpoint is bundled yet; use --task T --ckpt PATH")
+        raise typer.Exit(code=2)
+    results = {}
+    for t in tasks:
+        path = opts.json_path and opts.json_path.with_name(f"{opts.json_path.stem}_{t}{opts.json_path.suffix}")
+        task_opts = EvalOptions(**{**asdict(opts), "json_path": path})
+        results[t] = run_eval(f"metaworld/{t}", task_opts)
+    table = Table(title="falcon eval metaworld --all")
+    for col in ("task", "arm", "success", "NFE / decision", "NFE speedup", "paper DDIM-10+Falcon"):
+        table.add_column(col, justify="left" if col in ("task", "arm") else "right")
+    for t, rows in results.items():
+        spec_paper = get_task(f"metaworld/{t}").paper_figure("ddim", 10)
+        for spec, s in rows:
+            paper = spec_paper.get("speedup") if spec.falcon else None
+            table.add_row(
+                t, spec.label, f"{s['success_rate']:.0%}", f"{s['nfe_mean']:.1f}", f"{s['speedup']:.2f}x",
+                f"{paper:.2f}x" if paper else "-",
+            )  # fmt: skip
+    console.print(table)
+
+
+def eval_command(
+    env: Annotated[str, typer.Argument(help=f"Env: {envs_help()} (with --task T or --all).")],
+    task_name: o.MetaWorldTask = None,
+    all_tasks: Annotated[
+        bool, typer.Option("--all", help="metaworld: every task with a bundled checkpoint, with one summary table.")
+    ] = False,
+    ckpt: o.Ckpt = None,
+    solver: o.SolverName = "ddpm",
+    steps: o.Steps = None,
+    falcon: Annotated[bool, typer.Option("--falcon/--no-falcon", help="Use Falcon (else the plain solver).")] = True,
+    epsilon: o.Epsilon = None,
+    delta: o.Delta = None,
+    k_min: o.KMin = None,
+    buffer_size: o.BufferSize = None,
+    kappa: o.Kappa = None,
+    shift: o.Shift = None,
+    score_stride: o.ScoreStride = None,
+    action_steps: o.ActionSteps = None,
+    episodes: o.Episodes = 50,
+    seed: o.Seed = TEST_SEED_START,
+    compare: Annotated[bool, typer.Option(help="Run plain and Falcon on the same seeds, side by side.")] = False,
+    json_path: Annotated[Path | None, typer.Option("--json", help="Write the full results as JSON here.")] = None,
+    resume: Annotated[
+        bool, typer.Option(help="Skip episodes already in the JSON-lines log and finish the run.")
+    ] = False,
+    video: Annotated[Path | None, typer.Option(help="Write a GIF per episode to this folder.")] = None,
+    workers: o.Workers = 2,
+    threads: o.Threads = None,
+) -> None:
+    """Evaluate a checkpoint on an env: mean score, success with 95% CI, NFE (denoise, scoring, total), speedup,
+    decision latency, memory; --compare runs plain and Falcon side by side."""
+    values = locals()
+    opts = EvalOptions(**{f.name: values[f.name] for f in fields(EvalOptions)})
+    if env == "metaworld" and all_tasks:
+        if task_name:
+            raise typer.BadParameter("give either --task T or --all")
+        _metaworld_all(opts)
+        return
+    if all_tasks:
+        raise typer.BadParameter(f"--all is for metaworld only, not {env}")
+    run_eval(env_name(env, task_name), opts)

@@ -1,0 +1,188 @@
+"""The model card's score tables, generated from committed summaries instead of transcribed by hand.
+
+``summarize`` turns `falcon eval --compare --json` results (git-ignored, with every episode) into a small
+``checkpoints/ENV/scores.json`` (committed: the command, seeds, date, machine and each arm's summary measures);
+``render`` writes each env's table into ``checkpoints/README.md`` between ``<!-- scores:ENV -->`` and
+``<!-- /scores:ENV -->``. ``bash scripts/modelcard.sh ENV`` runs the evals, then both.
+
+Usage::
+
+    python -m falcon_cli.model_card summarize ENV RESULT.json [RESULT.json ...] --command "falcon eval ..."
+    python -m falcon_cli.model_card render [--check]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import re
+import sys
+from pathlib import Path
+
+CARD = Path(__file__).resolve().parents[1] / "checkpoints" / "README.md"
+SCORES = "scores.json"
+KEPT = (  # the summary measures a table (or a later reader) needs; the rest stays in the raw results
+    "episodes",
+    "mean_score",
+    "success_rate",
+    "success_ci95",
+    "p1",
+    "nfe_mean",
+    "nfe_std",
+    "nfe_score_mean",
+    "speedup",
+    "latency_ms_p50",
+    "latency_ms_p95",
+    "latency_ms_mean",
+    "reuse_rate",
+    "modes",
+)
+PAPER_DEFAULTS = {"epsilon": 0.05, "delta": 0.1, "k_min": 10, "buffer_size": 50, "kappa": 1, "shift": False}
+LABELS = {"ddpm": "DDPM", "ddim": "DDIM", "dpmsolver++": "DPM-Solver++"}
+
+
+def arm_label(falcon: dict | None) -> str:
+    """How a table names an arm: ``plain``, or Falcon with the parameters that differ from the paper's defaults.
+
+    >>> arm_label(None), arm_label({"epsilon": 0.2, "k_min": 10, "shift": True, "delta": 0.1})
+    ('plain', 'Falcon (epsilon 0.2, shift)')
+    >>> arm_label({"epsilon": 0.05, "k_min": 10, "shift": False})
+    'Falcon (paper defaults)'
+    """
+    if falcon is None:
+        return "plain"
+    diff = []
+    for key, default in PAPER_DEFAULTS.items():
+        value = falcon.get(key, default)
+        if value != default:
+            diff.append(("shift" if value else "no shift") if key == "shift" else f"{key} {value:g}")
+    if falcon.get("score_stride", 1) != 1:
+        diff.append(f"score_stride {falcon['score_stride']}")
+    return f"Falcon ({', '.join(diff) if diff else 'paper defaults'})"
+
+
+def summarize(env: str, results: list[dict], command: str, machine: str, date: str | None = None) -> dict:
+    """The committed summary of ``falcon eval --json`` results of one checkpoint: one row per (solver, arm)."""
+    rows = []
+    for res in results:
+        if res["env"] != env:
+            raise ValueError(f"a result for {res['env']!r} given for {env!r}")
+        for run in res["runs"]:
+            rows.append(
+                {
+                    "solver": run["solver"],
+                    "steps": run["steps"],
+                    "arm": arm_label(run["falcon"]),
+                    "falcon": run["falcon"],
+                    "action_steps": res.get("action_steps"),
+                    "seeds": res["seeds"],
+                    "summary": {k: run["summary"][k] for k in KEPT if k in run["summary"]},
+                }
+            )
+    return {
+        "env": env,
+        "command": command,
+        "date": date or datetime.date.today().isoformat(),
+        "machine": machine,
+        "rows": rows,
+    }
+
+
+def table(scores: dict, success_name: str = "success") -> list[str]:
+    """The markdown score table of one checkpoint's summary (wall-clock speedup against its solver's plain arm)."""
+    rows = scores["rows"]
+    has_p1 = any("p1" in r["summary"] for r in rows)
+    succ = "p2" if success_name == "p2" else "success"
+    head = ["solver", "arm", "mean score", *(["p1"] if has_p1 else []), f"{succ} (95% CI)", "NFE / decision"]
+    head += ["NFE speedup", "wall-clock speedup", "latency p50 / p95"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    plain = {(r["solver"], r["steps"]): r["summary"] for r in rows if r["falcon"] is None}
+    for r in rows:
+        s = r["summary"]
+        base = plain.get((r["solver"], r["steps"]))
+        lo, hi = s["success_ci95"]
+        nfe = f"{s['nfe_mean']:.1f}" + (f" ± {s['nfe_std']:.1f}" if r["falcon"] is not None else "")
+        cells = [
+            f"{LABELS.get(r['solver'], r['solver'])}-{r['steps']}",
+            r["arm"],
+            f"{s['mean_score']:.3f}",
+            *([f"{s['p1']:.0%}"] if has_p1 else []),
+            f"{s['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
+            nfe,
+            f"{s['speedup']:.2f}x",
+            f"{base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x" if base else "-",
+            f"{s['latency_ms_p50']:.0f} / {s['latency_ms_p95']:.0f} ms",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", f"Generated from `{scores['env']}/{SCORES}` ({scores['date']}, {scores['machine']}): "]
+    lines[-1] += f"`{scores['command']}`."
+    return lines
+
+
+def _block(env: str) -> re.Pattern:
+    return re.compile(rf"(<!-- scores:{re.escape(env)} -->\n)(.*?)(<!-- /scores:{re.escape(env)} -->)", re.S)
+
+
+def render(card: str, scores_by_env: dict[str, dict], success_names: dict[str, str]) -> tuple[str, list[str]]:
+    """``card`` with every env's marked block replaced by its generated table; also the envs left unmarked."""
+    missing = []
+    for env, scores in scores_by_env.items():
+        pattern = _block(env)
+        if not pattern.search(card):
+            missing.append(env)
+            continue
+        body = "\n".join(table(scores, success_names.get(env, "success"))) + "\n"
+        card = pattern.sub(lambda m, body=body: m.group(1) + body + m.group(3), card)
+    return card, missing
+
+
+def committed_scores(root: Path = CARD.parent) -> dict[str, dict]:
+    """Every ``scores.json`` beside a bundled checkpoint, by env name."""
+    out = {}
+    for path in sorted(root.rglob(SCORES)):
+        scores = json.loads(path.read_text())
+        out[scores["env"]] = scores
+    return out
+
+
+def _success_names(envs: list[str]) -> dict[str, str]:
+    from envs import task_spec
+
+    return {env: task_spec(env).success_name for env in envs}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m falcon_cli.model_card", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("summarize", help="write checkpoints/ENV/scores.json from falcon eval --json results")
+    s.add_argument("env")
+    s.add_argument("results", nargs="+", type=Path)
+    s.add_argument("--command", required=True, help="the command that produced the results")
+    r = sub.add_parser("render", help="write the score tables into checkpoints/README.md")
+    r.add_argument("--check", action="store_true", help="only check that the card is up to date (exit 1 if not)")
+    args = parser.parse_args(argv)
+    if args.cmd == "summarize":
+        from .bench.report import machine_description
+
+        results = [json.loads(p.read_text()) for p in args.results]
+        scores = summarize(args.env, results, args.command, machine_description())
+        out = CARD.parent / args.env / SCORES
+        out.write_text(json.dumps(scores, indent=1) + "\n")
+        print(f"wrote {out}")
+        return 0
+    scores = committed_scores()
+    card = CARD.read_text()
+    new, missing = render(card, scores, _success_names(list(scores)))
+    for env in missing:
+        print(f"{env}: no <!-- scores:{env} --> block in {CARD.name}; its table stays as written", file=sys.stderr)
+    if args.check:
+        print("model card up to date" if new == card else "model card out of date: run render")
+        return 0 if new == card else 1
+    CARD.write_text(new)
+    print(f"rendered {len(scores) - len(missing)} score table(s) into {CARD}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Every CLI option that more than one command takes, defined once (Typer's annotated options).
+
+A command spells ``workers: Workers = 2``; the name, help text and checks of ``--workers`` live only here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from wrappers.solvers import SOLVER_CHOICES
+
+from .registry import TEST_SEED_START
+
+
+def _canonical_solver(name: str) -> str:
+    from .common import solver_key
+
+    return solver_key(name)
+
+
+SolverName = Annotated[
+    str,
+    typer.Option(callback=_canonical_solver, help=f"Base solver, one of {' | '.join(SOLVER_CHOICES)} (any case)."),
+]
+Steps = Annotated[
+    int | None,
+    typer.Option(min=1, help="Inference steps (default: every train step, 100, for DDPM; 16 for DDIM / DPM-Solver++)."),
+]
+Ckpt = Annotated[Path | None, typer.Option(help="Checkpoint (default: the bundled one).")]
+Episodes = Annotated[int, typer.Option(min=1, help="Episodes, on consecutive seeds from --seed.")]
+Seed = Annotated[int, typer.Option(min=0, help=f"First seed (test seeds start at {TEST_SEED_START}).")]
+Workers = Annotated[int, typer.Option(min=1, help="Episodes run in parallel (processes).")]
+Threads = Annotated[
+    int | None,
+    typer.Option(min=1, help="torch threads per worker (default: cores / workers; 1 when other jobs share the CPU)."),
+]
+MetaWorldTask = Annotated[
+    str | None, typer.Option("--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3.")
+]
+ActionSteps = Annotated[
+    int | None,
+    typer.Option(min=1, help="T_a: actions executed per chunk (default: the checkpoint's; fewer = more closed-loop)."),
+]
+
+# Falcon's parameters (None: the checkpoint's recommended value)
+Epsilon = Annotated[float | None, typer.Option(help="Falcon threshold (default: the checkpoint's).")]
+Delta = Annotated[float | None, typer.Option(help="Exploration rate.")]
+KMin = Annotated[int | None, typer.Option(help="Smallest train timestep scored.")]
+BufferSize = Annotated[int | None, typer.Option(help="Latents kept per env.")]
+Kappa = Annotated[float | None, typer.Option(help="Selection temperature.")]
+Shift = Annotated[bool | None, typer.Option("--shift/--no-shift", help="Time-aligned reuse (our extension).")]
+ScoreStride = Annotated[
+    int | None, typer.Option(help="Score every s-th buffered noise level (cheaper scoring call; 1 = all, the paper's).")
+]

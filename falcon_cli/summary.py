@@ -1,0 +1,58 @@
+"""Aggregates of episode records: success with its Wilson interval, score, NFE, latency, memory, modes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .modes import mode_report
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson interval of a success rate."""
+    if n == 0:
+        return (0.0, 0.0)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()) -> dict:
+    """Aggregate episode records: score, success with CI, NFE (denoise/scoring/total), latency, memory, modes."""
+    decisions = [d for e in episodes for d in e["decisions"]]
+    nfe = np.array([d["nfe"] for d in decisions], dtype=float)
+    lat = np.array([d["latency_ms"] for d in decisions], dtype=float)
+    k = sum(e["success"] for e in episodes)
+    lo, hi = wilson(k, len(episodes))
+    scores = np.array([e["score"] for e in episodes])
+    reused = [d for d in decisions if d["source_step"] is not None]
+    return {
+        "episodes": len(episodes),
+        "mean_score": float(scores.mean()),
+        "score_ci95": float(1.96 * scores.std(ddof=1) / math.sqrt(len(scores))) if len(scores) > 1 else 0.0,
+        "success_rate": k / len(episodes),
+        "success_ci95": [lo, hi],
+        "nfe_mean": float(nfe.mean()),
+        "nfe_std": float(nfe.std()),
+        "nfe_denoise_mean": float(np.mean([d["nfe_denoise"] for d in decisions])),
+        "nfe_denoise_std": float(np.std([d["nfe_denoise"] for d in decisions])),
+        "nfe_score_mean": float(np.mean([d["nfe_score"] for d in decisions])),
+        "score_batch_mean": float(np.mean([d["score_batch"] for d in decisions])),
+        "speedup": float(full_steps / nfe.mean()),
+        "latency_ms_p50": float(np.percentile(lat, 50)),
+        "latency_ms_p95": float(np.percentile(lat, 95)),
+        "latency_ms_mean": float(lat.mean()),
+        "falcon_ms_mean": float(np.mean([d["falcon_ms"] or 0.0 for d in decisions])),
+        "score_net_ms_mean": float(np.mean([d["score_net_ms"] or 0.0 for d in decisions])),
+        "reuse_rate": len(reused) / len(decisions),
+        "explore_rate": float(np.mean([bool(d["explored"]) for d in decisions])),
+        "decisions": len(decisions),
+        "wall_s": float(sum(e["wall_s"] for e in episodes)),
+        "buffer_kb_max": max(e["buffer_bytes"] for e in episodes) / 1024,
+        "peak_rss_mb": max(e["max_rss_mb"] for e in episodes),
+        **({"p1": float(np.mean([e["p1"] for e in episodes]))} if "p1" in episodes[0] else {}),
+        **({"modes": mode_report([e.get("mode") for e in episodes], modes)} if modes else {}),
+    }

@@ -1,0 +1,67 @@
+"""The model card's score tables are rendered from committed summaries, never typed by hand."""
+
+from __future__ import annotations
+
+import json
+
+from falcon_cli.model_card import CARD, _success_names, committed_scores, render, summarize, table
+
+
+def _result(env: str, solver: str, success: float, nfe: float, latency: float) -> dict:
+    def summary(s, n, lat):
+        return {
+            "episodes": 50,
+            "mean_score": s,
+            "success_rate": s,
+            "success_ci95": [s - 0.1, min(1.0, s + 0.05)],
+            "nfe_mean": n,
+            "nfe_std": 3.0,
+            "speedup": 100 / n,
+            "latency_ms_p50": lat,
+            "latency_ms_p95": 2 * lat,
+            "latency_ms_mean": lat,
+            "wall_s": 99.0,  # not kept
+        }
+
+    falcon = {"epsilon": 0.2, "delta": 0.1, "k_min": 10, "buffer_size": 50, "kappa": 1, "shift": True}
+    return {
+        "env": env,
+        "seeds": [100000, 100049],
+        "action_steps": 8,
+        "runs": [
+            {"solver": solver, "steps": 100, "falcon": None, "summary": summary(1.0, 100.0, 400.0)},
+            {"solver": solver, "steps": 100, "falcon": falcon, "summary": summary(success, nfe, latency)},
+        ],
+    }
+
+
+def test_summary_keeps_the_measures_and_renders_a_table():
+    scores = summarize(
+        "lift", [_result("lift", "ddpm", 0.98, 40.0, 160.0)], "falcon eval lift ...", "cpu", "2026-12-17"
+    )
+    assert [r["arm"] for r in scores["rows"]] == ["plain", "Falcon (epsilon 0.2, shift)"]
+    assert "wall_s" not in scores["rows"][0]["summary"]
+    lines = table(scores)
+    assert lines[2] == "| DDPM-100 | plain | 1.000 | 100% (90%-100%) | 100.0 | 1.00x | 1.00x | 400 / 800 ms |"
+    falcon_row = "| DDPM-100 | Falcon (epsilon 0.2, shift) | 0.980 | 98% (88%-100%) | 40.0 ± 3.0 | 2.50x | 2.50x |"
+    assert lines[3] == falcon_row + " 160 / 320 ms |"
+    assert "`falcon eval lift ...`" in lines[-1] and "2026-12-17" in lines[-1]
+
+
+def test_render_replaces_only_marked_blocks():
+    scores = summarize("lift", [_result("lift", "ddim", 0.9, 12.0, 50.0)], "cmd", "cpu", "2026-12-17")
+    card = "# card\n<!-- scores:lift -->\nold table\n<!-- /scores:lift -->\nkept\n"
+    new, missing = render(card, {"lift": scores, "can": scores}, {})
+    assert "old table" not in new and "| DDIM-100 | plain |" in new and new.endswith("<!-- /scores:lift -->\nkept\n")
+    assert missing == ["can"]
+    assert render(new, {"lift": scores}, {})[0] == new  # idempotent
+
+
+def test_the_committed_card_is_rendered_from_the_committed_summaries():
+    """Fails when a score table was edited by hand or a scores.json changed without `model_card render`."""
+    scores = committed_scores()
+    card = CARD.read_text()
+    new, _ = render(card, scores, _success_names(list(scores)))
+    assert new == card
+    for env, s in scores.items():
+        assert s["env"] == env and s["rows"] and json.dumps(s)  # well-formed

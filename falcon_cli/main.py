@@ -9,7 +9,7 @@ from .collect import collect
 from .convert import convert
 from .eval_command import eval_command
 from .expert import expert
-from .plots import plot_app
+from .plot import plot_app
 from .train import train
 from .version import version
 

@@ -3,7 +3,8 @@
 ``summarize`` turns `falcon eval --compare --json` results (git-ignored, with every episode) into a small
 ``checkpoints/ENV/scores.json`` (committed: the command, seeds, date, machine and each arm's summary measures);
 ``render`` writes each env's table into ``checkpoints/README.md`` between ``<!-- scores:ENV -->`` and
-``<!-- /scores:ENV -->``. ``bash scripts/modelcard.sh ENV`` runs the evals, then both.
+``<!-- /scores:ENV -->`` (and its mode table between ``<!-- modes:ENV -->`` markers).
+``bash scripts/modelcard.sh ENV`` runs the evals, then both.
 
 Usage::
 
@@ -69,6 +70,7 @@ def summarize(env: str, results: list[dict], command: str, machine: str, date: s
         if res["env"] != env:
             raise ValueError(f"a result for {res['env']!r} given for {env!r}")
         for run in res["runs"]:
+            vs_plain = res.get("modes_plain_vs_falcon") if run["falcon"] is not None else None
             rows.append(
                 {
                     "solver": run["solver"],
@@ -78,6 +80,7 @@ def summarize(env: str, results: list[dict], command: str, machine: str, date: s
                     "action_steps": res.get("action_steps"),
                     "seeds": res["seeds"],
                     "summary": {k: run["summary"][k] for k in KEPT if k in run["summary"]},
+                    **({"modes_vs_plain": vs_plain} if vs_plain else {}),
                 }
             )
     return {
@@ -120,20 +123,44 @@ def table(scores: dict, success_name: str = "success") -> list[str]:
     return lines
 
 
-def _block(env: str) -> re.Pattern:
-    return re.compile(rf"(<!-- scores:{re.escape(env)} -->\n)(.*?)(<!-- /scores:{re.escape(env)} -->)", re.S)
+def modes_table(scores: dict) -> list[str]:
+    """Mode counts per arm (episodes without a mode: ``none``), entropy, and Falcon's JSD from plain with its
+    bootstrap 95% CI and permutation p-value; empty when the env has no modes."""
+    rows = [r for r in scores["rows"] if "modes" in r["summary"]]
+    if not rows:
+        return []
+    labels = rows[0]["summary"]["modes"]["labels"]
+    head = ["solver, arm", *labels, "none", "entropy", "JSD plain vs Falcon (95% CI), p"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        m = r["summary"]["modes"]
+        arm = "plain" if r["falcon"] is None else "Falcon"
+        jsd = ""
+        if r.get("modes_vs_plain"):
+            c = r["modes_vs_plain"]
+            lo, hi = c["jsd_ci95"]
+            jsd = f"{c['jsd_bits']:.3f} bits ({lo:.3f}-{hi:.3f}), p = {c['permutation_p']:.2f}"
+        name = f"{LABELS.get(r['solver'], r['solver'])}-{r['steps']} {arm}"
+        cells = [name, *(str(c) for c in m["counts"]), str(m["no_mode"]), f"{m['entropy_bits']:.2f} bits", jsd]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _block(kind: str, env: str) -> re.Pattern:
+    return re.compile(rf"(<!-- {kind}:{re.escape(env)} -->\n)(.*?)(<!-- /{kind}:{re.escape(env)} -->)", re.S)
 
 
 def render(card: str, scores_by_env: dict[str, dict], success_names: dict[str, str]) -> tuple[str, list[str]]:
-    """``card`` with every env's marked block replaced by its generated table; also the envs left unmarked."""
+    """``card`` with every env's marked blocks (``scores``, and ``modes`` where the env has modes) replaced by the
+    generated tables; also the envs whose score block is missing."""
     missing = []
     for env, scores in scores_by_env.items():
-        pattern = _block(env)
-        if not pattern.search(card):
+        bodies = {"scores": table(scores, success_names.get(env, "success")), "modes": modes_table(scores)}
+        if not _block("scores", env).search(card):
             missing.append(env)
-            continue
-        body = "\n".join(table(scores, success_names.get(env, "success"))) + "\n"
-        card = pattern.sub(lambda m, body=body: m.group(1) + body + m.group(3), card)
+        for kind, lines in bodies.items():
+            body = "\n".join(lines) + "\n" if lines else ""
+            card = _block(kind, env).sub(lambda m, body=body: m.group(1) + body + m.group(3), card)
     return card, missing
 
 

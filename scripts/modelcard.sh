@@ -3,7 +3,7 @@
 # recommended parameters) for each solver on the 50 test seeds 100000-100049, the committed summary
 # checkpoints/ENV/scores.json and the score table it renders into checkpoints/README.md, then the env's plots.
 # Usage: bash scripts/modelcard.sh ENV (pusht, blockpush, lift, can or square). Raw output in results/ENV_*.
-# SKIP_EXPERT=1 skips the expert run.
+# SKIP_EXPERT=1 skips the expert run, SKIP_PLOTS=1 the plots.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV=${1:-pusht}
@@ -20,6 +20,7 @@ done
 .venv/bin/python -m falcon_cli.model_card summarize "$ENV" results/"${SLUG}"_{ddpm,ddim,dpmsolver}.json \
   --command "falcon eval $ENV --solver S --compare --episodes 50 --workers $WORKERS --threads 1 (S: ddpm, ddim, dpmsolver)"
 .venv/bin/python -m falcon_cli.model_card render
+[ -n "${SKIP_PLOTS:-}" ] && exit 0
 case "$ENV" in
   pusht)
     .venv/bin/falcon plot diversity pusht --out results/pusht_diversity.png

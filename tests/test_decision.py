@@ -11,27 +11,11 @@ import torch
 from analytic import GaussianChunkPolicy, smooth_stream
 from tiny_policy import TinyPolicy
 
+from falcon_cli.runner import DECISION_KEYS  # what the CLI reads from every decision_stats entry
 from wrappers import FalconActionChunkWrapper, FalconConfig, FalconInputError, WarmStartConfig
 from wrappers.decision import FIELDS, DecisionRecord, DecisionTotals
 
-# what falcon_cli/runner.py reads from every decision_stats entry
-CLI_KEYS = {
-    "nfe",
-    "nfe_denoise",
-    "nfe_score",
-    "score_batch",
-    "start_index",
-    "start_timestep",
-    "source_step",
-    "explored",
-    "empty_candidates",
-    "candidates",
-    "min_distance",
-    "latency_ms",
-    "falcon_ms",
-    "score_net_ms",
-    "step",
-}
+CLI_KEYS = set(DECISION_KEYS)
 TIMING = ("latency_ms", "falcon_ms", "score_net_ms")
 ARMS = {
     "plain": {},

@@ -65,3 +65,16 @@ def test_the_committed_card_is_rendered_from_the_committed_summaries():
     assert new == card
     for env, s in scores.items():
         assert s["env"] == env and s["rows"] and json.dumps(s)  # well-formed
+
+
+def test_mode_tables_show_counts_entropy_and_the_jsd():
+    res = _result("blockpush", "ddpm", 0.8, 30.0, 40.0)
+    for run in res["runs"]:
+        run["summary"]["modes"] = {"labels": ["1-1", "1-2"], "counts": [3, 7], "no_mode": 0, "entropy_bits": 0.88}
+    res["modes_plain_vs_falcon"] = {"jsd_bits": 0.0321, "jsd_ci95": [0.007, 0.139], "permutation_p": 0.223}
+    scores = summarize("blockpush", [res], "cmd", "cpu", "2026-12-17")
+    card = "".join(f"<!-- {k}:blockpush -->\n<!-- /{k}:blockpush -->\n" for k in ("scores", "modes"))
+    new, _ = render(card, {"blockpush": scores}, {"blockpush": "p2"})
+    assert "| solver | arm | mean score | p2 (95% CI) |" in new
+    assert "| DDPM-100 plain | 3 | 7 | 0 | 0.88 bits |  |" in new
+    assert "| DDPM-100 Falcon | 3 | 7 | 0 | 0.88 bits | 0.032 bits (0.007-0.139), p = 0.22 |" in new

@@ -14,8 +14,15 @@ import typer
 from rich.table import Table
 
 from . import options as o
-from .common import FALCON_PARAMS, check_action_steps, checkpoint_for, falcon_params, load_checked, solver_key
-from .common import solver_steps as _solver_steps
+from .common import (
+    FALCON_PARAMS,
+    check_action_steps,
+    checkpoint_for,
+    falcon_params,
+    load_checked,
+    solver_key,
+    solver_steps,
+)
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
 from .runner import RunSpec, run_arm
@@ -62,7 +69,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     ckpt = checkpoint_for(env, opts.ckpt)
     key = solver_key(opts.solver)
     policy = load_checked(env, ckpt)
-    n = _solver_steps(key, policy, opts.steps)
+    n = solver_steps(key, policy, opts.steps)
     params = falcon_params(policy, key, opts.falcon_overrides())
     action_steps = opts.action_steps
     extra = {} if action_steps is None else {"action_steps": check_action_steps(policy, action_steps)}

@@ -16,6 +16,7 @@ from .registry import TEST_SEED_START
 
 
 def _canonical_solver(name: str) -> str:
+    """One parameter on purpose: Typer hands a callback with more parameters its context as well."""
     from .common import solver_key
 
     return solver_key(name)

@@ -174,6 +174,7 @@ def task_spec(task: str) -> TaskSpec:
         max_steps=MAX_STEPS,
         success_rule="metaworld's info['success'] (the episode ends there, as the paper counts it); score: max reward",
         env_kwargs={"task": task},
+        paper_env_kwargs={"terminate_on_success": False},  # the horizon, success or not (success: ever reached)
         expert="envs.metaworld_expert:expert_episode",
         expert_args=(task,),
         expert_name=f"metaworld.policies scripted policy for {task}",

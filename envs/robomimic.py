@@ -245,6 +245,7 @@ def _task(name: str) -> TaskSpec:
         success_rule="robosuite's task check (reward 1); score: max reward",
         # the score is the max reward, which cannot change after success: ending there saves time
         env_kwargs={"terminate_on_success": True},
+        paper_env_kwargs={"terminate_on_success": False},  # DP's runner: robomimic envs are never done
         register_kwargs={"task": name},
         expert="envs.robomimic_expert:expert_episode" if name in _EXPERTS else None,
         expert_args=(name,),

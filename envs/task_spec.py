@@ -54,6 +54,9 @@ class TaskSpec:
         max_steps: episode horizon, Diffusion Policy's runner ``max_steps`` for the task (the paper's protocol).
         success_rule: in words, when an episode counts as a success (``success_name`` names the measure).
         env_kwargs: keyword arguments ``falcon eval`` passes to ``gymnasium.make`` (e.g. end at success).
+        paper_env_kwargs: what ``--protocol paper`` changes in ``env_kwargs`` so the env runs as in the paper's
+            runner (e.g. not ending at success, as robomimic's envs never do); empty where the runner's env itself
+            ends the episode (PushT and BlockPush are done at success in Diffusion Policy too).
         register_kwargs: keyword arguments registered with the id (fixed per id, e.g. the RoboMimic task).
         obs_type: the observation type a checkpoint for this task must have been trained on.
         expert: ``module:function`` of the scripted expert's episode function ``f(*expert_args, seed, ...)``
@@ -88,6 +91,7 @@ class TaskSpec:
     max_steps: int
     success_rule: str
     env_kwargs: Mapping[str, Any] = field(default_factory=_frozen)
+    paper_env_kwargs: Mapping[str, Any] = field(default_factory=_frozen)
     register_kwargs: Mapping[str, Any] = field(default_factory=_frozen)
     obs_type: str = "state"
     expert: str | None = None
@@ -106,7 +110,7 @@ class TaskSpec:
     paper: Mapping[str, Mapping[str, Any]] = field(default_factory=_frozen)
 
     def __post_init__(self) -> None:
-        for name in ("env_kwargs", "register_kwargs", "paper"):
+        for name in ("env_kwargs", "paper_env_kwargs", "register_kwargs", "paper"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
 
     @property

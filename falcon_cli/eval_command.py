@@ -25,7 +25,7 @@ from .common import (
 )
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
-from .runner import RunSpec, run_arm
+from .runner import PROTOCOLS, RunSpec, run_arm
 from .summary import summarize
 from .ui import console, progress_bar
 
@@ -49,6 +49,7 @@ class EvalOptions:
     shift: bool | None = None
     score_stride: int | None = None
     action_steps: int | None = None
+    protocol: str = "success"
     episodes: int = 50
     seed: int = TEST_SEED_START
     compare: bool = False
@@ -66,6 +67,8 @@ class EvalOptions:
 def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     """Run the arms of one `falcon eval ENV`, print the report, write the JSON; return (arm, summary) rows."""
     task = get_task(env)  # an unknown env or task is named before anything else
+    if opts.protocol not in PROTOCOLS:
+        raise typer.BadParameter(f"protocol must be one of {', '.join(PROTOCOLS)}, got {opts.protocol!r}")
     ckpt = checkpoint_for(env, opts.ckpt)
     key = solver_key(opts.solver)
     policy = load_checked(env, ckpt)
@@ -73,6 +76,8 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     params = falcon_params(policy, key, opts.falcon_overrides())
     action_steps = opts.action_steps
     extra = {} if action_steps is None else {"action_steps": check_action_steps(policy, action_steps)}
+    if opts.protocol != "success":  # absent for the default, so earlier episode logs still resume
+        extra["protocol"] = opts.protocol
     arms = []
     if opts.compare or not opts.falcon:
         arms.append(RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra)))
@@ -95,7 +100,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     compared = None
     if task.modes and opts.compare:
         compared = compare_modes(runs[0]["episodes"], runs[1]["episodes"], task.modes)
-    show(env, ckpt, rows, compared)
+    show(env, ckpt, rows, compared, opts.protocol)
     if action_steps is not None:
         console.print(f"T_a = {action_steps} actions per chunk (the checkpoint's: {policy.action_steps})")
     if opts.falcon and params:
@@ -107,6 +112,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
             "checkpoint": str(ckpt),
             "seeds": [opts.seed, opts.seed + opts.episodes - 1],
             "action_steps": action_steps or policy.action_steps,
+            "protocol": opts.protocol,
             "runs": runs,
             **({"modes_plain_vs_falcon": compared} if compared else {}),
         }
@@ -160,6 +166,7 @@ def eval_command(
     shift: o.Shift = None,
     score_stride: o.ScoreStride = None,
     action_steps: o.ActionSteps = None,
+    protocol: o.Protocol = "success",
     episodes: o.Episodes = 50,
     seed: o.Seed = TEST_SEED_START,
     compare: Annotated[bool, typer.Option(help="Run plain and Falcon on the same seeds, side by side.")] = False,

@@ -14,10 +14,13 @@ from .runner import RunSpec
 from .ui import console
 
 
-def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]], compared: dict | None = None) -> None:
+def show(
+    env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]], compared: dict | None = None, protocol: str = "success"
+) -> None:
     """Print one column per arm (plain and Falcon side by side), one row per measure (modes where the env has them)."""
     task = get_task(env)
-    table = Table(title=f"falcon eval {env} ({ckpt}), {rows[0][1]['episodes']} episodes")
+    horizon = f"{protocol} protocol" + (f", {task.max_steps} steps" if protocol == "paper" else "")
+    table = Table(title=f"falcon eval {env} ({ckpt}), {rows[0][1]['episodes']} episodes, {horizon}")
     table.add_column("measure")
     for spec, _ in rows:
         table.add_column(spec.label, justify="right")
@@ -37,6 +40,7 @@ def show(env: str, ckpt: Path, rows: list[tuple[RunSpec, dict]], compared: dict 
         ("NFE denoise", lambda sp, s: f"{s['nfe_denoise_mean']:.1f} ± {s['nfe_denoise_std']:.1f}"),
         ("NFE scoring (batch)", lambda sp, s: f"{s['nfe_score_mean']:.2f} ({s['score_batch_mean']:.0f})"),
         ("NFE speedup", lambda sp, s: f"{s['speedup']:.2f}x"),
+        ("NFE / env step", lambda sp, s: f"{s['nfe_per_step']:.2f}"),
         ("wall-clock speedup", wall),
         ("decision latency p50 / p95", lambda sp, s: f"{s['latency_ms_p50']:.0f} / {s['latency_ms_p95']:.0f} ms"),
         ("reuse / explore rate", lambda sp, s: f"{s['reuse_rate']:.0%} / {s['explore_rate']:.0%}"),

@@ -3,7 +3,8 @@
 ``summarize`` turns `falcon eval --compare --json` results (git-ignored, with every episode) into a small
 ``checkpoints/ENV/scores.json`` (committed: the command, seeds, date, machine and each arm's summary measures);
 ``render`` writes each env's table into ``checkpoints/README.md`` between ``<!-- scores:ENV -->`` and
-``<!-- /scores:ENV -->`` (and its mode table between ``<!-- modes:ENV -->`` markers).
+``<!-- /scores:ENV -->`` (and its mode table between ``<!-- modes:ENV -->`` markers); a family of one-task
+checkpoints (``metaworld/T``) gets one row per task between ``<!-- tasks:metaworld -->`` markers.
 ``bash scripts/modelcard.sh ENV`` runs the evals, then both.
 
 Usage::
@@ -146,15 +147,83 @@ def modes_table(scores: dict) -> list[str]:
     return lines
 
 
+def _training(env: str, root: Path) -> str:
+    """``steps (final loss)`` from the checkpoint's ``config.json`` training record, or ``-``."""
+    path = root / env / "config.json"
+    rec = json.loads(path.read_text()).get("training", {}) if path.exists() else {}
+    if "steps" not in rec:
+        return "-"
+    loss = rec.get("final_loss_ema")
+    return f"{rec['steps']}" + (f" ({loss:.4f})" if loss is not None else "")
+
+
+def tasks_table(family: str, scores_by_env: dict[str, dict], papers: dict[str, float], root: Path) -> list[str]:
+    """One row per task of a family of one-task checkpoints (``metaworld/T``): plain vs Falcon of each task's
+    summary, its training record and the paper's speedup (``papers``: env -> figure); empty when none is committed.
+
+    Each task's summary must hold one plain and one Falcon arm of the same solver and steps.
+    """
+    envs = sorted(e for e in scores_by_env if e.startswith(f"{family}/"))
+    if not envs:
+        return []
+    first = scores_by_env[envs[0]]["rows"][0]
+    name = f"{LABELS.get(first['solver'], first['solver'])}-{first['steps']}"
+    head = ["task", "training steps (final loss)", f"{name} success", "+ Falcon success", "Falcon NFE / decision"]
+    head += ["NFE speedup", "wall-clock speedup", f"paper ({name} + Falcon)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    commands = set()
+    for env in envs:
+        scores = scores_by_env[env]
+        commands.add((scores["date"], scores["machine"], scores["command"]))
+        plain = [r["summary"] for r in scores["rows"] if r["falcon"] is None]
+        falcon = [r["summary"] for r in scores["rows"] if r["falcon"] is not None]
+        if len(plain) != 1 or len(falcon) != 1:
+            raise ValueError(f"{env}: a task row needs one plain and one Falcon arm, got {len(scores['rows'])} rows")
+        p, f = plain[0], falcon[0]
+
+        def success(s: dict) -> str:
+            lo, hi = s["success_ci95"]
+            return f"{s['success_rate']:.0%} ({lo:.0%}-{hi:.0%})"
+
+        paper = papers.get(env)
+        cells = [
+            env.split("/", 1)[1],
+            _training(env, root),
+            success(p),
+            success(f),
+            f"{f['nfe_mean']:.1f} ± {f['nfe_std']:.1f}",
+            f"{f['speedup']:.2f}x",
+            f"{p['latency_ms_mean'] / f['latency_ms_mean']:.2f}x",
+            f"{paper:.2f}" if paper else "-",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    for date, machine, command in sorted(commands):
+        lines.append(f"Generated from `{family}/TASK/{SCORES}` ({date}, {machine}): `{command}`.")
+    return lines
+
+
 def _block(kind: str, env: str) -> re.Pattern:
     return re.compile(rf"(<!-- {kind}:{re.escape(env)} -->\n)(.*?)(<!-- /{kind}:{re.escape(env)} -->)", re.S)
 
 
-def render(card: str, scores_by_env: dict[str, dict], success_names: dict[str, str]) -> tuple[str, list[str]]:
-    """``card`` with every env's marked blocks (``scores``, and ``modes`` where the env has modes) replaced by the
-    generated tables; also the envs whose score block is missing."""
+def render(
+    card: str,
+    scores_by_env: dict[str, dict],
+    success_names: dict[str, str],
+    papers: dict[str, float] | None = None,
+    root: Path = CARD.parent,
+) -> tuple[str, list[str]]:
+    """``card`` with every env's marked blocks (``scores``, and ``modes`` where the env has modes) and every
+    family's ``tasks`` block replaced by the generated tables; also the envs that have no block at all."""
     missing = []
+    families = {env.split("/", 1)[0] for env in scores_by_env if "/" in env}
+    for family in sorted(families):
+        body = "\n".join(tasks_table(family, scores_by_env, papers or {}, root)) + "\n"
+        card = _block("tasks", family).sub(lambda m, body=body: m.group(1) + body + m.group(3), card)
     for env, scores in scores_by_env.items():
+        if "/" in env and _block("tasks", env.split("/", 1)[0]).search(card):
+            continue  # a row of its family's table
         bodies = {"scores": table(scores, success_names.get(env, "success")), "modes": modes_table(scores)}
         if not _block("scores", env).search(card):
             missing.append(env)
@@ -179,6 +248,24 @@ def _success_names(envs: list[str]) -> dict[str, str]:
     return {env: task_spec(env).success_name for env in envs}
 
 
+def _papers(scores_by_env: dict[str, dict]) -> dict[str, float]:
+    """The paper's Falcon speedup for each env's solver and steps, where the paper has one."""
+    from envs import task_spec
+
+    out = {}
+    for env, scores in scores_by_env.items():
+        row = scores["rows"][0]
+        fig = task_spec(env).paper_figure(row["solver"], row["steps"])
+        if "speedup" in fig:
+            out[env] = fig["speedup"]
+    return out
+
+
+def render_card(card: str, scores: dict[str, dict]) -> tuple[str, list[str]]:
+    """The card rendered from ``scores`` with the envs' own success names and paper figures."""
+    return render(card, scores, _success_names(list(scores)), _papers(scores))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m falcon_cli.model_card", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
@@ -200,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     scores = committed_scores()
     card = CARD.read_text()
-    new, missing = render(card, scores, _success_names(list(scores)))
+    new, missing = render_card(card, scores)
     for env in missing:
         print(f"{env}: no <!-- scores:{env} --> block in {CARD.name}; its table stays as written", file=sys.stderr)
     if args.check:

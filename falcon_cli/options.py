@@ -46,6 +46,22 @@ ActionSteps = Annotated[
     typer.Option(min=1, help="T_a: actions executed per chunk (default: the checkpoint's; fewer = more closed-loop)."),
 ]
 
+def _protocol(name: str) -> str:
+    """``success`` or ``paper`` (any case), else a one-line error."""
+    if name.lower() not in ("success", "paper"):
+        raise typer.BadParameter(f"must be success or paper, got {name!r}")
+    return name.lower()
+
+
+Protocol = Annotated[
+    str,
+    typer.Option(
+        callback=_protocol,
+        help="success: episodes end at success (ours); paper: Diffusion Policy's runner, the task's fixed horizon "
+        "and mean NFE over every decision of it.",
+    ),
+]
+
 # Falcon's parameters (None: the checkpoint's recommended value)
 Epsilon = Annotated[float | None, typer.Option(help="Falcon threshold (default: the checkpoint's).")]
 Delta = Annotated[float | None, typer.Option(help="Exploration rate.")]

@@ -1,7 +1,17 @@
 """The episode runner: one arm (solver, steps, Falcon or not) of a checkpoint on an env, over seeds, in parallel
 processes, each finished episode appended to a JSON-lines log so an interrupted run resumes.
 
-This is the one seam every command runs episodes through (eval, bench, ablate, plots)."""
+This is the one seam every command runs episodes through (eval, bench, ablate, plots).
+
+Two protocols (``--protocol``): ``success`` (default) ends an episode when the env says it is done (our envs end at
+success) or at the task's horizon. ``paper`` is Diffusion Policy's runner, which the paper measured with: a fixed
+horizon (``TaskSpec.max_steps``), robomimic and MetaWorld envs not ending at success (``paper_env_kwargs``), and an
+env that is done (PushT, BlockPush) no longer stepped while the policy is still called on its last observation until
+the horizon, as DP's batched runner does for the envs that finished before the others. Up to the first success
+both protocols run the same episode (same seeds, same draws), so success agrees, and so does the score where success
+caps it (robomimic's sparse reward, PushT, BlockPush; not MetaWorld's shaped reward); NFE per decision differs,
+averaged over every decision of the horizon.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +22,8 @@ import time
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
+
+PROTOCOLS = ("success", "paper")
 
 DECISION_KEYS = (
     "nfe",
@@ -40,7 +52,7 @@ class RunSpec:
     steps: int | None
     falcon: dict | None
     label: str = ""
-    extra: dict = field(default_factory=dict)  # reset_to_state, env_kwargs, max_steps, action_steps
+    extra: dict = field(default_factory=dict)  # reset_to_state, env_kwargs, max_steps, action_steps, protocol
     warm: dict | None = None  # a WarmStartConfig as a dict: the warm-start baseline
 
     @property
@@ -96,7 +108,8 @@ def run_episode(job: tuple) -> dict:
         policy, spec.solver, spec.steps, falcon=falcon, seed=seed, warm_start=warm,
         action_steps=spec.extra.get("action_steps"), stats_window=None,  # the episode's every decision
     )  # fmt: skip
-    env_kwargs = {**task.env_kwargs, **spec.extra.get("env_kwargs", {})}
+    paper = spec.extra.get("protocol", "success") == "paper"
+    env_kwargs = {**task.env_kwargs, **(task.paper_env_kwargs if paper else {}), **spec.extra.get("env_kwargs", {})}
     if policy.config.get("abs_action"):
         env_kwargs["abs_action"] = True  # Diffusion Policy's *_abs checkpoints command absolute positions
     env = gym.make(task.env_id, render_mode="rgb_array" if video_dir else None, **env_kwargs)
@@ -104,19 +117,27 @@ def run_episode(job: tuple) -> dict:
     obs, info = env.reset(seed=seed, options=options)
     agent.reset(seed=seed)
     frames = [env.render()] if video_dir else None
-    rewards, success, t0 = [0.0], False, time.perf_counter()
+    rewards, success, done, actions, t0 = [0.0], False, False, 0, time.perf_counter()
+    success_step = None
     path = [info["pos_agent"].tolist()] if "pos_agent" in info else []
     for _ in range(spec.extra.get("max_steps", task.max_steps)):
         action = agent.act(task.obs_from_env(obs))
+        actions += 1
+        if done:  # paper protocol: a done env is not stepped again; the policy still runs until the horizon
+            continue
         obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(float(reward))
         success = success or bool(info.get("is_success", False))
+        if success and success_step is None:
+            success_step = len(rewards) - 1  # env steps taken when the success flag first rose
         if "pos_agent" in info:
             path.append(info["pos_agent"].tolist())
         if frames is not None:
             frames.append(env.render())
         if terminated or truncated:
-            break
+            if not paper:
+                break
+            done = True
     wall = time.perf_counter() - t0
     env.close()  # frees the simulator (robosuite / mujoco) before the worker's next episode
     if frames is not None:
@@ -133,6 +154,8 @@ def run_episode(job: tuple) -> dict:
         "success": success,
         **extra,
         "steps": len(rewards) - 1,
+        "actions": actions,  # policy steps: = steps, and up to the horizon under the paper protocol
+        "success_step": success_step,
         "wall_s": wall,
         "buffer_bytes": agent.buffer_bytes,
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

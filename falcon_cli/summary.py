@@ -29,6 +29,7 @@ def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()
     lo, hi = wilson(k, len(episodes))
     scores = np.array([e["score"] for e in episodes])
     reused = [d for d in decisions if d["source_step"] is not None]
+    actions = sum(e.get("actions", e["steps"]) for e in episodes)  # records before "actions" existed: = steps
     return {
         "episodes": len(episodes),
         "mean_score": float(scores.mean()),
@@ -42,6 +43,9 @@ def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()
         "nfe_score_mean": float(np.mean([d["nfe_score"] for d in decisions])),
         "score_batch_mean": float(np.mean([d["score_batch"] for d in decisions])),
         "speedup": float(full_steps / nfe.mean()),
+        # per env step (policy step), the unit that compares configurations with different T_a
+        "nfe_per_step": float(nfe.sum() / max(1, actions)),
+        "policy_ms_per_step": float(lat.sum() / max(1, actions)),
         "latency_ms_p50": float(np.percentile(lat, 50)),
         "latency_ms_p95": float(np.percentile(lat, 95)),
         "latency_ms_mean": float(lat.mean()),

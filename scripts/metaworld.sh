@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The bundled MetaWorld checkpoints, end to end: per task, 100 expert demos, one small UNet, the fp16 copy in
-# checkpoints/metaworld/TASK, then DDIM-10 plain vs Falcon (paper defaults) on the 50 test seeds.
+# checkpoints/metaworld/TASK, then DDIM-10 plain vs Falcon (paper defaults) on the 50 test seeds, summarized into
+# the committed checkpoints/metaworld/TASK/scores.json and rendered into the model card's MetaWorld table.
 # Usage: bash scripts/metaworld.sh [TASK ...]   (default: the five bundled tasks). Steps already done are kept.
 # Env: MINUTES (training budget per task, default 8), THREADS (torch threads for training, default 1),
 #      WORKERS (eval processes, default 2), STAGE (all | train | eval).
@@ -29,5 +30,8 @@ for t in "${TASKS[@]}"; do
     out=results/metaworld/${t}_ddim10.json
     [ -f "$out" ] || $F eval metaworld --task "$t" --solver ddim --steps 10 --compare --episodes 50 \
       --workers "$WORKERS" --threads 1 --json "$out"
+    .venv/bin/python -m falcon_cli.model_card summarize "metaworld/$t" "$out" --command \
+      "falcon eval metaworld --task $t --solver ddim --steps 10 --compare --episodes 50 --workers $WORKERS --threads 1"
   fi
 done
+[ "$STAGE" = train ] || .venv/bin/python -m falcon_cli.model_card render

@@ -22,6 +22,10 @@ MODULES = [
     "falcon_cli.dataset",
     "falcon_cli.model_card",
     "falcon_cli.bench.run",
+    "falcon_cli.bench.arms",
+    "falcon_cli.bench.report",
+    "falcon_cli.bench.frontier",
+    "falcon_cli.bench.protocol",
 ]
 
 

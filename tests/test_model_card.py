@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from falcon_cli.model_card import CARD, _success_names, committed_scores, render, summarize, table
+from falcon_cli.model_card import CARD, committed_scores, render, render_card, summarize, table, tasks_table
 
 
 def _result(env: str, solver: str, success: float, nfe: float, latency: float) -> dict:
@@ -61,7 +61,7 @@ def test_the_committed_card_is_rendered_from_the_committed_summaries():
     """Fails when a score table was edited by hand or a scores.json changed without `model_card render`."""
     scores = committed_scores()
     card = CARD.read_text()
-    new, _ = render(card, scores, _success_names(list(scores)))
+    new, _ = render_card(card, scores)
     assert new == card
     for env, s in scores.items():
         assert s["env"] == env and s["rows"] and json.dumps(s)  # well-formed
@@ -78,3 +78,22 @@ def test_mode_tables_show_counts_entropy_and_the_jsd():
     assert "| solver | arm | mean score | p2 (95% CI) |" in new
     assert "| DDPM-100 plain | 3 | 7 | 0 | 0.88 bits |  |" in new
     assert "| DDPM-100 Falcon | 3 | 7 | 0 | 0.88 bits | 0.032 bits (0.007-0.139), p = 0.22 |" in new
+
+
+def test_a_family_of_task_checkpoints_renders_one_row_per_task(tmp_path):
+    scores = {}
+    for t, s, n in (("hammer-v3", 0.92, 8.9), ("button-press-v3", 1.0, 5.9)):
+        env = f"metaworld/{t}"
+        scores[env] = summarize(env, [_result(env, "ddim", s, n, 20.0)], "cmd", "cpu", "d")
+    (tmp_path / "metaworld" / "hammer-v3").mkdir(parents=True)
+    config = {"training": {"steps": 3806, "final_loss_ema": 0.011940}}
+    (tmp_path / "metaworld" / "hammer-v3" / "config.json").write_text(json.dumps(config))
+    lines = tasks_table("metaworld", scores, {"metaworld/hammer-v3": 3.25}, tmp_path)
+    assert lines[0].startswith("| task | training steps (final loss) | DDIM-100 success | + Falcon success |")
+    assert lines[2].startswith("| button-press-v3 | - | 100% (90%-100%) | 100% (90%-100%) | 5.9 ± 3.0 | 16.95x |")
+    hammer = "| hammer-v3 | 3806 (0.0119) | 100% (90%-100%) | 92% (82%-97%) | 8.9 ± 3.0 | 11.24x | 20.00x | 3.25 |"
+    assert lines[3] == hammer
+    card = "<!-- tasks:metaworld -->\nold\n<!-- /tasks:metaworld -->\n"
+    new, missing = render(card, scores, {}, {}, tmp_path)
+    assert "old" not in new and "| hammer-v3 |" in new and missing == []
+    assert render("no block\n", scores, {}, {}, tmp_path)[1] == sorted(scores, key=list(scores).index)

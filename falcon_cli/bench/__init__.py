@@ -1,4 +1,5 @@
-"""``falcon bench``: plain vs Falcon vs equal-NFE and warm-start baselines on the bundled checkpoints.
+"""``falcon bench``: plain vs Falcon vs equal-NFE and warm-start baselines on the bundled checkpoints; the compute
+frontier (``frontier``) and the paper-protocol comparison (``protocol``).
 
 For each env and base solver, five arms on the same seeds: the plain solver; Falcon with the checkpoint's
 recommended parameters in the paper's scheme (``shift=False``) and time-aligned (``shift=True``); the same solver
@@ -6,8 +7,8 @@ with as many steps as the recommended Falcon arm's mean NFE ("equal-NFE"); and a
 previous chunk shifted by T_a and noised to the timestep that leaves that many steps). Results go to JSON, PNG
 plots and a generated ``BENCHMARKS.md``; every episode is logged as it ends, so an interrupted run resumes.
 
-By concern: ``arms`` runs them, ``report`` renders tables and checks, ``plots`` draws, ``run`` and ``ablate`` are
-the commands.
+By concern: ``arms`` runs them, ``report`` renders tables and checks, ``plots`` draws, ``run``, ``ablate``,
+``frontier`` and ``protocol`` are the commands.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from typer.core import TyperGroup
 from ..common import bundled_envs
 from .ablate import ABLATE_PARAMS, ablate
 from .arms import ARMS
+from .frontier import frontier
+from .protocol import protocol
 from .report import ablation_markdown, paper_figure
 from .run import parse_steps, run
 
@@ -33,9 +36,12 @@ class _DefaultRun(TyperGroup):
 
 bench_app = typer.Typer(
     cls=_DefaultRun,
-    help="Benchmark: `falcon bench [ENV ...]` (five arms per solver, BENCHMARKS.md) and `falcon bench ablate ENV`.",
+    help="Benchmark: `falcon bench [ENV ...]` (five arms per solver, BENCHMARKS.md), `falcon bench ablate ENV`, "
+    "`falcon bench frontier [ENV ...]` (success vs compute per env step) and `falcon bench protocol [ENV ...]`.",
 )
 bench_app.command("run")(run)
 bench_app.command("ablate")(ablate)
+bench_app.command("frontier")(frontier)
+bench_app.command("protocol")(protocol)
 
 __all__ = ["ABLATE_PARAMS", "ARMS", "ablation_markdown", "bench_app", "bundled_envs", "paper_figure", "parse_steps"]

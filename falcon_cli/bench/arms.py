@@ -25,9 +25,17 @@ def falcon_arms(policy, solver: str, n: int) -> tuple[RunSpec, RunSpec, bool]:
     return literal, shifted, bool(rec["shift"])
 
 
-def smoke_extra(smoke_steps: int | None) -> dict:
-    """The runner's per-arm extras of a smoke run: episodes cut at ``smoke_steps`` steps (none otherwise)."""
-    return {"max_steps": smoke_steps} if smoke_steps else {}
+def smoke_extra(smoke_steps: int | None, protocol: str = "success") -> dict:
+    """The runner's per-arm extras: episodes cut at ``smoke_steps`` steps in a smoke run, and the protocol where it
+    is not the default (so the episode logs of earlier default runs still resume).
+
+    >>> smoke_extra(24), smoke_extra(None, "paper")
+    ({'max_steps': 24}, {'protocol': 'paper'})
+    """
+    extra: dict = {"max_steps": smoke_steps} if smoke_steps else {}
+    if protocol != "success":
+        extra["protocol"] = protocol
+    return extra
 
 
 def run_solver(
@@ -42,9 +50,10 @@ def run_solver(
     smoke_steps,
     progress,
     threads: int | None = None,
+    protocol: str = "success",
 ) -> dict:
     """The five arms for one env and solver; returns {arm: summary} plus the equal-NFE step count."""
-    extra = smoke_extra(smoke_steps)
+    extra = smoke_extra(smoke_steps, protocol)
     plain = RunSpec(solver, n, None, "plain", extra)
     literal, shifted, rec_shift = falcon_arms(policy, solver, n)
     literal.extra = shifted.extra = extra

@@ -1,4 +1,4 @@
-"""The benchmark's figures: success vs NFE per env, and the ablation curves."""
+"""The benchmark's figures: success vs NFE per env, the ablation curves, and the compute frontier."""
 
 from __future__ import annotations
 
@@ -68,4 +68,47 @@ def plot_ablation(png: Path, env: str, solver: str, steps: int, param: str, rows
     ax.set_title(f"{env}, {solver}-{steps}: ablation of {param} ({episodes} episodes each)", fontsize=9)
     fig.tight_layout()
     fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def plot_frontier(path: Path, summary: dict) -> None:
+    """Success vs NFE per env step and vs the agent's wall-clock per env step: plain points with the plain frontier
+    as a step line, Falcon and warm-start points on top, one colour per kind."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .frontier import MEASURES, plain_frontier
+
+    rows = summary["rows"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    style = {"plain": ("o", "0.55"), "Falcon": ("*", "C3"), "warm start": ("^", "C0")}
+    for ax, (measure, key) in zip(axes, MEASURES.items(), strict=True):
+        front = plain_frontier(rows, measure)
+        xs = [r["summary"][key] for r in front]
+        ys = [r["summary"]["success_rate"] for r in front]
+        if xs:
+            right = max(r["summary"][key] for r in rows) * 1.5
+            ax.step([*xs, right], [*ys, ys[-1]], where="post", color="0.3", lw=1.2, label="plain frontier")
+        for kind, (marker, colour) in style.items():
+            pts = [r for r in rows if r["kind"] == kind]
+            for i, r in enumerate(pts):
+                s = r["summary"]
+                lo, hi = s["success_ci95"]
+                ax.errorbar(
+                    s[key], s["success_rate"], yerr=[[s["success_rate"] - lo], [hi - s["success_rate"]]],
+                    fmt=marker, color=colour, ms=10 if kind == "Falcon" else 6, capsize=2, alpha=0.85,
+                    label=kind if i == 0 else None,
+                )  # fmt: skip
+                if kind != "plain":
+                    ax.annotate(r["label"].split(",")[0], (s[key], s["success_rate"]), fontsize=5, alpha=0.7)
+        ax.set_xscale("log")
+        ax.set_xlabel("network calls per env step (log)" if measure == "nfe" else "agent ms per env step (log)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success rate (95% CI)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{summary['env']}: success vs compute per env step ({summary['protocol']} protocol)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 from pathlib import Path
 
 from ..registry import get_task
 from .arms import ARMS
+
+PROTOCOL_TEXT = {
+    "success": "an episode ends at success or at the task's horizon",
+    "paper": "Diffusion Policy's runner: every episode runs the task's full horizon; NFE over all its decisions",
+}
 
 
 def paper_figure(env: str, solver: str, steps: int) -> dict:
@@ -81,6 +87,7 @@ def write_markdown(path: Path, report: dict, assets: str = "") -> None:
         f"- machine: {report['machine']}",
         f"- torch {report['torch']}, {report['threads']} thread(s) per worker, {report['workers']} worker(s)",
         f"- seeds: {report['seeds'][0]}-{report['seeds'][-1]} ({len(report['seeds'])} episodes per arm)",
+        f"- protocol: {report.get('protocol', 'success')} ({PROTOCOL_TEXT[report.get('protocol', 'success')]})",
         "",
         "Arms: plain solver; Falcon with the checkpoint's recommended parameters in the paper's scheme",
         "(`shift=False`) and time-aligned (`shift=True`); the same solver with ceil(recommended Falcon arm's mean NFE)",
@@ -113,7 +120,125 @@ def write_markdown(path: Path, report: dict, assets: str = "") -> None:
                 lines.append(f"- paper: success {paper['plain_success']:.0%} plain, {paper['success']:.0%} with Falcon")
             lines.append("")
     lines += ablation_markdown(report.get("ablations", []), assets)
-    path.write_text("\n".join(lines))
+    text = "\n".join(lines)
+    old = path.read_text() if path.exists() else ""
+    for kind in KEPT_BLOCKS:  # sections other commands generate into the same report
+        for block in blocks(old, kind).values():
+            text = text.rstrip("\n") + "\n\n" + block
+    path.write_text(text)
+
+
+def _block(kind: str, env: str) -> re.Pattern:
+    return re.compile(rf"<!-- {kind}:{re.escape(env)} -->\n.*?<!-- /{kind}:{re.escape(env)} -->\n?", re.S)
+
+
+def upsert_block(text: str, kind: str, env: str, lines: list[str]) -> str:
+    r"""``text`` with the block ``<!-- kind:env -->`` ... ``<!-- /kind:env -->`` replaced by ``lines`` (appended at
+    the end when absent), so a generated section can be refreshed without regenerating the whole report.
+
+    >>> text = upsert_block("# r\n", "frontier", "lift", ["new"])
+    >>> text
+    '# r\n\n<!-- frontier:lift -->\nnew\n<!-- /frontier:lift -->\n'
+    >>> upsert_block(text, "frontier", "lift", ["newer"]).count("new")
+    1
+    """
+    block = f"<!-- {kind}:{env} -->\n" + "\n".join(lines) + f"\n<!-- /{kind}:{env} -->\n"
+    if _block(kind, env).search(text):
+        return _block(kind, env).sub(lambda m: block, text)
+    return text.rstrip("\n") + "\n\n" + block
+
+
+def blocks(text: str, kind: str) -> dict[str, str]:
+    """Every ``<!-- kind:ENV -->`` block of ``text``, by env (kept when the rest of the report is regenerated)."""
+    pat = re.compile(rf"<!-- {kind}:(\S+) -->\n.*?<!-- /{kind}:\1 -->\n?", re.S)
+    return {m.group(1): m.group(0) for m in pat.finditer(text)}
+
+
+KEPT_BLOCKS = ("protocol", "frontier")
+
+FRONTIER_HEADER = [
+    "point",
+    "seeds",
+    "success (95% CI)",
+    "NFE / decision",
+    "NFE / env step",
+    "policy ms / env step",
+    "latency p50 / p95 ms",
+    "reuse",
+    "verdict: NFE",
+    "verdict: wall",
+]
+
+
+def frontier_markdown(summary: dict, assets: str = "") -> list[str]:
+    """One env's frontier section: its command, plot, every point with its verdicts, and the computed tally."""
+    env, seeds = summary["env"], summary["seeds"]
+    t = summary["tally"]
+    lines = [
+        f"### Frontier: {env}",
+        "",
+        f"`{summary['command']}` ({summary['date']}, {summary['machine']}; {summary['protocol']} protocol, "
+        f"checkpoint T_a {summary['action_steps']}). Seeds from {seeds['first']}: {seeds['episodes']} per point, "
+        f"{seeds['confirm']} for the points on or above the plain frontier and the plain points that make it. "
+        "Verdict: success against the best plain point with no more compute per env step, by more than the "
+        "point's 95% CI half-width (plain rows: `frontier` when they make it).",
+        "",
+        f"![{env} frontier]({assets}frontier_{env.replace('/', '-')}.png)",
+        "",
+        f"Falcon and warm-start points above / on / below the plain frontier: per NFE {t['nfe']['above']} / "
+        f"{t['nfe']['on']} / {t['nfe']['below']}, per wall-clock {t['wall']['above']} / {t['wall']['on']} / "
+        f"{t['wall']['below']}.",
+        "",
+        "| " + " | ".join(FRONTIER_HEADER) + " |",
+        "|" + "---|" * len(FRONTIER_HEADER),
+    ]
+    for r in summary["rows"]:
+        s = r["summary"]
+        lo, hi = s["success_ci95"]
+        lines.append(
+            f"| {r['label']} | {s['episodes']} | {s['success_rate']:.0%} ({lo:.0%}-{hi:.0%}) | {s['nfe_mean']:.1f} | "
+            f"{s['nfe_per_step']:.2f} | {s['policy_ms_per_step']:.1f} | {s['latency_ms_p50']:.0f} / "
+            f"{s['latency_ms_p95']:.0f} | {s['reuse_rate']:.0%} | {r['verdict']['nfe']} | {r['verdict']['wall']} |"
+        )
+    return lines
+
+
+def protocol_markdown(summary: dict) -> list[str]:
+    """One env's protocol section: the recommended Falcon arm ending at success and over the paper's horizon."""
+    env, rows = summary["env"], summary["rows"]
+    name = f"{summary['solver']}-{summary['steps']}"
+    after = rows["paper"]["after_success"]
+    paper = summary["paper_speedup"]
+    gap = summary["gap_explained"]
+    head = ["protocol", "success (95% CI)", "NFE / decision", "NFE speedup", "NFE / env step", "reuse", "decisions"]
+    lines = [
+        f"### Paper protocol: {env}, {name} Falcon",
+        "",
+        f"`{summary['command']}` ({summary['date']}, {summary['machine']}). Falcon parameters: the checkpoint's "
+        f"recommended ones; seeds {summary['seeds'][0]}-{summary['seeds'][1]}; success agrees on "
+        f"{summary['success_agrees']} of {summary['seeds'][1] - summary['seeds'][0] + 1} seeds.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for proto, label in (("success", "ends at success (ours)"), ("paper", f"{summary['horizon']} steps (paper's)")):
+        r = rows[proto]
+        lo, hi = r["success_ci95"]
+        lines.append(
+            f"| {label} | {r['success_rate']:.0%} ({lo:.0%}-{hi:.0%}) | {r['nfe_mean']:.1f} | {r['speedup']:.2f}x | "
+            f"{r['nfe_per_step']:.2f} | {r['reuse_rate']:.0%} | {r['decisions']} |"
+        )
+    lines.append("")
+    if after["nfe_mean"] is not None:
+        lines.append(
+            f"In the paper's protocol {after['share']:.0%} of the decisions come at or after the first success: "
+            f"{after['nfe_mean']:.1f} NFE each (reuse {after['reuse_rate']:.0%}) against "
+            f"{after['before_nfe_mean']:.1f} before it."
+        )
+    if paper:
+        share = f"; the protocol closes {gap:.0%} of the gap" if gap is not None else " (no gap to close)"
+        lines.append(f"The paper's speedup for this task and solver: {paper:.2f}x{share}.")
+    return lines
 
 
 def ablation_markdown(ablations: list[dict], assets: str = "") -> list[str]:

@@ -14,7 +14,7 @@ import typer
 from rich.table import Table
 
 from ..common import bundled_envs, load_checked, parse_solvers, slug, solver_key
-from ..options import Seed, Threads, Workers
+from ..options import Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..ui import console, progress_bar
 from .arms import ARMS, run_solver
@@ -61,6 +61,7 @@ def run(
     steps: str = typer.Option("", help="Solver steps, e.g. ddim=10 (default: ddpm=100, ddim=16, dpmsolver=16)."),
     out: Path = typer.Option(Path("results/bench"), help="Folder for JSON, episode logs and plots."),
     md: Path | None = typer.Option(None, help="Markdown report (default: BENCHMARKS.md, or OUT/ with --smoke)."),
+    protocol: Protocol = "success",
     workers: Workers = 2,
     threads: Threads = None,
     smoke: bool = typer.Option(False, help="2 episodes of 24 steps per arm: checks the pipeline, not the numbers."),
@@ -85,6 +86,7 @@ def run(
         "command": " ".join(
             ["falcon bench", *envs, f"--episodes {episodes}", f"--seed {seed}", f"--solvers {solvers}"]
             + ([f"--steps {steps}"] if steps else [])
+            + ([f"--protocol {protocol}"] if protocol != "success" else [])
             + ([f"--md {shlex.quote(str(md))}"] if md_given else [])
             + common_options(out, workers, threads, smoke)
         ),
@@ -94,6 +96,7 @@ def run(
         "threads": threads or max(1, (os.cpu_count() or 1) // max(1, workers)),
         "workers": workers,
         "seeds": seeds,
+        "protocol": protocol,
         "smoke": smoke,
         "results": {},
         "plots": {},
@@ -108,7 +111,9 @@ def run(
             report["results"][env] = {}
             for key in solver_keys:
                 n = steps_for[key]
-                res = run_solver(env, ckpt, policy, key, n, seeds, workers, log, smoke_steps, progress, threads)
+                res = run_solver(
+                    env, ckpt, policy, key, n, seeds, workers, log, smoke_steps, progress, threads, protocol
+                )  # fmt: skip
                 report["results"][env][key] = res
             plot = out / f"bench_{slug(env)}.png"
             plot_env(plot, env, report["results"][env])
@@ -124,7 +129,7 @@ def run(
             (assets / Path(plot).name).write_bytes(Path(plot).read_bytes())
         write_markdown(md, report, f"{assets.name}/")
     for env, per_solver in report["results"].items():
-        table = Table(title=f"falcon bench {env}, {episodes} episodes per arm")
+        table = Table(title=f"falcon bench {env}, {episodes} episodes per arm, {protocol} protocol")
         for h in HEADER:
             table.add_column(h, justify="right")
         for solver, res in per_solver.items():

@@ -1,0 +1,278 @@
+"""``falcon bench frontier [ENV ...]``: for the compute a user can afford per env step, which sampler configuration
+gives the most success? Every plain solver setting, Falcon at three settings per base solver and the warm start,
+on the same seeds, each point placed against the plain frontier.
+
+Compute is counted per env step (network calls / policy steps, and the agent's wall-clock / policy steps), the unit
+that compares configurations with different T_a. The plain frontier is the best plain success at no more compute
+(a step function); a Falcon or warm-start point is ``above`` it when its success exceeds that by more than the
+half-width of the point's 95% Wilson interval, ``below`` when it falls short by more, ``on`` otherwise. Every point
+runs on ``--episodes`` seeds (20 draw the frontier); the Falcon and warm-start points on or above it, and the plain
+points that make it, then get ``--confirm`` seeds (50), and the verdicts are computed again. The summary of every
+point is committed as ``benchmarks/frontier_<env>.json`` beside its plot; ``BENCHMARKS.md`` renders from it.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import shlex
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from ..common import bundled_envs, falcon_params, load_checked, slug
+from ..options import Protocol, Seed, Threads, Workers
+from ..registry import TEST_SEED_START, get_task
+from ..runner import RunSpec, run_arm
+from ..summary import summarize
+from ..ui import console, progress_bar
+from .arms import smoke_extra
+from .report import machine_description
+
+PLAIN_STEPS = {"ddim": (1, 2, 3, 4, 6, 8, 12, 16), "dpmsolver++": (1, 2, 3, 4, 6, 8, 12, 16), "ddpm": (10, 25, 50, 100)}
+FALCON_BASES = (("ddpm", 100), ("ddim", 16), ("dpmsolver++", 16))
+SETTINGS = {"recommended": 1.0, "looser": 2.0, "tighter": 0.5}  # epsilon x: looser accepts more reuse
+WARM_BASE = ("ddim", 16)
+WARM_STEPS = (2, 4, 8)
+REPLAN_PLAIN_STEPS = (1, 2, 4, 8)  # plain DDIM at the replanning T_a: separates replanning from the warm start
+MEASURES = {"nfe": "nfe_per_step", "wall": "policy_ms_per_step"}
+SMOKE = {"plain": {"ddim": (1, 2)}, "bases": (("ddim", 4),), "settings": ("recommended",), "warm": (2,)}
+
+
+def replan_steps(action_steps: int) -> int:
+    """T_a of the replanning points: 2 (1 where the checkpoint already executes 2 or fewer).
+
+    >>> replan_steps(8), replan_steps(2)
+    (2, 1)
+    """
+    return 1 if action_steps <= 2 else 2
+
+
+@dataclass(frozen=True)
+class Point:
+    """One configuration of the frontier: plain, Falcon or warm start, on a base solver, at a T_a."""
+
+    kind: str  # "plain" | "Falcon" | "warm start"
+    solver: str
+    steps: int
+    action_steps: int
+    falcon: dict | None = None
+    warm: dict | None = None
+    setting: str = ""
+
+    @property
+    def label(self) -> str:
+        """``DDIM-4 plain, T_a 8``, ``DDPM-100 Falcon recommended (epsilon 0.2), T_a 8``, ``DDIM-16 warm start 2``.
+
+        >>> Point("warm start", "ddim", 16, 2, warm={"steps": 4, "source": "chunk"}).label
+        'ddim-16 warm start 4, T_a 2'
+        """
+        name = f"{self.solver}-{self.steps} {self.kind}"
+        if self.falcon is not None:
+            name += f" {self.setting} (epsilon {self.falcon['epsilon']:g})"
+        if self.warm is not None:
+            name += f" {self.warm['steps']}"
+        return f"{name}, T_a {self.action_steps}"
+
+    def run_spec(self, env: str, extra: dict) -> RunSpec:
+        """The runner's arm for this point (``extra``: the smoke cut and the protocol)."""
+        return RunSpec(
+            self.solver, self.steps, self.falcon, f"{env} {self.label}", {**extra, "action_steps": self.action_steps},
+            self.warm,
+        )  # fmt: skip
+
+
+def grid(policy: Any, smoke: bool = False) -> list[Point]:
+    """Every point of one checkpoint's frontier: plain solvers at many steps (and plain DDIM at the replanning T_a),
+    Falcon at the recommended, a looser and a tighter epsilon on each base solver, the warm start at 2, 4 and 8 steps
+    with the checkpoint's T_a and the replanning one. ``smoke``: a handful, to check the pipeline."""
+    ta = policy.action_steps
+    replan = replan_steps(ta)
+    plain_steps = SMOKE["plain"] if smoke else PLAIN_STEPS
+    points = [Point("plain", s, n, ta) for s, steps in plain_steps.items() for n in steps]
+    points += [Point("plain", "ddim", n, replan) for n in ((1,) if smoke else REPLAN_PLAIN_STEPS)]
+    for solver, n in SMOKE["bases"] if smoke else FALCON_BASES:
+        rec = falcon_params(policy, solver, {})
+        for setting in SMOKE["settings"] if smoke else SETTINGS:
+            params = {**rec, "epsilon": rec["epsilon"] * SETTINGS[setting]}
+            points.append(Point("Falcon", solver, n, ta, params, setting=setting))
+    base, n = WARM_BASE
+    for k in SMOKE["warm"] if smoke else WARM_STEPS:
+        for a in (ta, replan):
+            points.append(Point("warm start", base, n, a, warm={"steps": k, "source": "chunk"}))
+    return points
+
+
+def point_row(point: Point, summary: dict) -> dict:
+    """The committed record of one point: its configuration and the measures the tables and verdicts use."""
+    keep = ("episodes", "success_rate", "success_ci95", "mean_score", "score_ci95", "nfe_mean", "speedup")
+    keep += ("nfe_per_step", "policy_ms_per_step", "latency_ms_p50", "latency_ms_p95", "reuse_rate")
+    return {"label": point.label, **asdict(point), "summary": {k: summary[k] for k in keep if k in summary}}
+
+
+def verdict(success: float, ci95: tuple[float, float], frontier_success: float) -> str:
+    """``above`` / ``on`` / ``below`` the plain frontier, by more than the half-width of the point's own 95% CI.
+
+    >>> verdict(0.9, (0.8, 0.96), 0.7), verdict(0.9, (0.8, 0.96), 0.85), verdict(0.5, (0.3, 0.7), 0.9)
+    ('above', 'on', 'below')
+    """
+    half = (ci95[1] - ci95[0]) / 2
+    diff = success - frontier_success
+    return "above" if diff > half else "below" if diff < -half else "on"
+
+
+def frontier_success(rows: list[dict], measure: str, compute: float) -> float:
+    """The plain frontier at ``compute``: the best plain success with no more compute (0 when none is as cheap)."""
+    key = MEASURES[measure]
+    plain = [r["summary"] for r in rows if r["kind"] == "plain"]
+    return max((s["success_rate"] for s in plain if s[key] <= compute + 1e-12), default=0.0)
+
+
+def plain_frontier(rows: list[dict], measure: str) -> list[dict]:
+    """The plain points that make the frontier (no cheaper-or-equal plain point does as well), cheapest first."""
+    key = MEASURES[measure]
+    plain = sorted((r for r in rows if r["kind"] == "plain"), key=lambda r: r["summary"][key])
+    out, best = [], -1.0
+    for r in plain:
+        if r["summary"]["success_rate"] > best:
+            out.append(r)
+            best = r["summary"]["success_rate"]
+    return out
+
+
+def add_verdicts(rows: list[dict]) -> None:
+    """Each non-plain row's verdict per measure (``nfe``, ``wall``), and each plain row's place on the frontier."""
+    for measure in MEASURES:
+        on_frontier = {r["label"] for r in plain_frontier(rows, measure)}
+        for r in rows:
+            s = r["summary"]
+            r.setdefault("verdict", {})
+            if r["kind"] == "plain":
+                r["verdict"][measure] = "frontier" if r["label"] in on_frontier else "-"
+            else:
+                ref = frontier_success(rows, measure, s[MEASURES[measure]])
+                r["verdict"][measure] = verdict(s["success_rate"], tuple(s["success_ci95"]), ref)
+
+
+def tally(rows: list[dict], measure: str) -> dict[str, int]:
+    """How many Falcon / warm-start points are above, on and below the frontier.
+
+    >>> tally([{"kind": "Falcon", "verdict": {"nfe": "on"}}, {"kind": "plain", "verdict": {"nfe": "-"}}], "nfe")
+    {'above': 0, 'on': 1, 'below': 0}
+    """
+    out = {"above": 0, "on": 0, "below": 0}
+    for r in rows:
+        if r["kind"] != "plain":
+            out[r["verdict"][measure]] += 1
+    return out
+
+
+def to_confirm(rows: list[dict]) -> set[str]:
+    """The labels that get the confirmation seeds: non-plain points on or above the frontier (either measure), and
+    the plain points that make it."""
+    labels = {r["label"] for r in rows if r["kind"] != "plain" and {"on", "above"} & set(r["verdict"].values())}
+    for measure in MEASURES:
+        labels |= {r["label"] for r in plain_frontier(rows, measure)}
+    return labels
+
+
+def run_points(env: str, ckpt: Path, points: list[Point], seeds_for: dict[str, list[int]], opts: dict) -> list[dict]:
+    """Run each point on its seeds (resumable from the env's log) and return the rows with their verdicts."""
+    modes = get_task(env).modes
+    rows = []
+    with progress_bar() as progress:
+        for p in points:
+            spec = p.run_spec(env, opts["extra"])
+            eps = run_arm(
+                env, str(ckpt), spec, seeds_for[p.label], opts["workers"], opts["log"], True, None, progress,
+                opts["threads"],
+            )  # fmt: skip
+            rows.append(point_row(p, summarize(eps, p.steps, modes)))
+    add_verdicts(rows)
+    return rows
+
+
+def frontier(
+    envs: list[str] | None = typer.Argument(None, help="Envs (default: every env with a bundled checkpoint)."),
+    episodes: Annotated[int, typer.Option(min=1, help="Seeds per point (enough to draw the frontier).")] = 20,
+    confirm: Annotated[
+        int, typer.Option(min=0, help="Seeds for the points on or above the frontier and the plain frontier (0: none).")
+    ] = 50,
+    seed: Seed = TEST_SEED_START,
+    protocol: Protocol = "success",
+    out: Path = typer.Option(Path("results/frontier"), help="Folder for the episode logs."),
+    summaries: Path = typer.Option(
+        Path("benchmarks"), help="Folder for frontier_<env>.json and .png (default: committed beside BENCHMARKS.md)."
+    ),
+    md: Path | None = typer.Option(None, help="Report whose frontier sections to update (default: BENCHMARKS.md)."),
+    workers: Workers = 2,
+    threads: Threads = None,
+    smoke: bool = typer.Option(False, help="A few points, 2 episodes of 24 steps (3 confirmed): checks the pipeline."),
+) -> None:
+    """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
+    from checkpoints import bundled
+
+    from .plots import plot_frontier
+    from .report import frontier_markdown, upsert_block
+
+    envs = envs or bundled_envs()
+    for env in envs:
+        get_task(env)
+    if smoke:
+        episodes, confirm = 2, 3
+        summaries = out if summaries == Path("benchmarks") else summaries
+    md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
+    out.mkdir(parents=True, exist_ok=True)
+    summaries.mkdir(parents=True, exist_ok=True)
+    extra = smoke_extra(24 if smoke else None, protocol)
+    command = " ".join(
+        ["falcon bench frontier", *envs, f"--episodes {episodes}", f"--confirm {confirm}", f"--seed {seed}"]
+        + ([f"--protocol {protocol}"] if protocol != "success" else [])
+        + [f"--out {shlex.quote(str(out))}", f"--summaries {shlex.quote(str(summaries))}"]
+        + [f"--md {shlex.quote(str(md))}", f"--workers {workers}"]
+        + ([f"--threads {threads}"] if threads else [])
+        + (["--smoke"] if smoke else [])
+    )
+    for env in envs:
+        ckpt = bundled(env)
+        policy = load_checked(env, ckpt)
+        points = grid(policy, smoke)
+        opts = {"extra": extra, "workers": workers, "threads": threads, "log": out / f"frontier_{slug(env)}.jsonl"}
+        first = list(range(seed, seed + episodes))
+        rows = run_points(env, ckpt, points, {p.label: first for p in points}, opts)
+        if confirm > episodes:
+            more = to_confirm(rows)
+            wide = list(range(seed, seed + confirm))
+            rows = run_points(env, ckpt, points, {p.label: wide if p.label in more else first for p in points}, opts)
+        summary = {
+            "env": env,
+            "checkpoint": str(ckpt),
+            "command": command,
+            "date": datetime.date.today().isoformat(),
+            "machine": machine_description(),
+            "protocol": protocol,
+            "action_steps": policy.action_steps,
+            "seeds": {"first": seed, "episodes": episodes, "confirm": confirm},
+            "smoke": smoke,
+            "rows": rows,
+            "tally": {m: tally(rows, m) for m in MEASURES},
+        }
+        path = summaries / f"frontier_{slug(env)}.json"
+        path.write_text(json.dumps(summary, indent=1) + "\n")
+        plot_frontier(path.with_suffix(".png"), summary)
+        assets = Path(os.path.relpath(summaries.resolve(), md.parent.resolve())).as_posix() + "/"  # links from md
+        text = md.read_text() if md.exists() else "# Falcon benchmarks\n"
+        md.write_text(upsert_block(text, "frontier", env, frontier_markdown(summary, assets)))
+        t = summary["tally"]
+        console.print(
+            f"{env}: Falcon / warm-start points above / on / below the plain frontier: "
+            f"NFE per env step {t['nfe']['above']} / {t['nfe']['on']} / {t['nfe']['below']}, "
+            f"wall-clock per env step {t['wall']['above']} / {t['wall']['on']} / {t['wall']['below']}"
+        )
+        console.print(f"wrote {path}, {path.with_suffix('.png')} and {md}")
+
+
+__all__ = ["frontier", "grid", "verdict"]

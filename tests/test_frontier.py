@@ -1,0 +1,134 @@
+"""`falcon bench frontier`: the grid of configurations, the plain frontier, the verdicts, the committed summaries."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cli_helpers import run_ok as _ok
+
+from falcon_cli.bench.frontier import (
+    MEASURES,
+    add_verdicts,
+    frontier_success,
+    grid,
+    plain_frontier,
+    replan_steps,
+    tally,
+    to_confirm,
+)
+from falcon_cli.bench.report import blocks, frontier_markdown, protocol_markdown, upsert_block, write_markdown
+from falcon_cli.summary import wilson
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _row(label: str, kind: str, success: int, nfe: float, ms: float, n: int = 20) -> dict:
+    return {
+        "label": label,
+        "kind": kind,
+        "summary": {
+            "episodes": n,
+            "success_rate": success / n,
+            "success_ci95": list(wilson(success, n)),
+            "nfe_mean": nfe * 8,
+            "nfe_per_step": nfe,
+            "policy_ms_per_step": ms,
+            "latency_ms_p50": ms * 8,
+            "latency_ms_p95": ms * 9,
+            "reuse_rate": 0.5 if kind != "plain" else 0.0,
+        },
+    }
+
+
+def _rows() -> list[dict]:
+    return [
+        _row("ddim-1", "plain", 4, 0.125, 1.0),
+        _row("ddim-4", "plain", 14, 0.5, 4.0),
+        _row("ddim-8", "plain", 12, 1.0, 8.0),  # worse than a cheaper plain point: not on the frontier
+        _row("ddim-16", "plain", 18, 2.0, 16.0),
+        _row("falcon above", "Falcon", 20, 0.6, 30.0),  # 100%: above ddim-4's 70% (NFE) and ddim-16's 90% (wall)
+        _row("falcon on", "Falcon", 15, 0.5, 4.0),
+        _row("warm below", "warm start", 2, 1.5, 12.0),
+    ]
+
+
+def test_the_plain_frontier_is_the_best_plain_success_at_no_more_compute():
+    rows = _rows()
+    assert [r["label"] for r in plain_frontier(rows, "nfe")] == ["ddim-1", "ddim-4", "ddim-16"]
+    assert frontier_success(rows, "nfe", 0.9) == 0.7 and frontier_success(rows, "nfe", 0.1) == 0.0
+    assert frontier_success(rows, "wall", 100.0) == 0.9
+
+
+def test_verdicts_per_measure_and_the_points_to_confirm():
+    rows = _rows()
+    add_verdicts(rows)
+    by = {r["label"]: r["verdict"] for r in rows}
+    assert by["falcon above"] == {"nfe": "above", "wall": "above"}  # 100% vs 90% at 30 ms: CI half-width ~0.08
+    assert by["falcon on"] == {"nfe": "on", "wall": "on"}
+    assert by["warm below"] == {"nfe": "below", "wall": "below"}
+    assert by["ddim-8"] == {"nfe": "-", "wall": "-"} and by["ddim-4"]["nfe"] == "frontier"
+    assert tally(rows, "nfe") == {"above": 1, "on": 1, "below": 1}
+    assert to_confirm(rows) == {"falcon above", "falcon on", "ddim-1", "ddim-4", "ddim-16"}
+    rows[4]["summary"].update(success_rate=0.6, success_ci95=list(wilson(12, 20)))  # within 70%, not 90%
+    add_verdicts(rows)
+    assert rows[4]["verdict"]["nfe"] == "on" and rows[4]["verdict"]["wall"] == "below"
+
+
+def test_the_grid_covers_plain_falcon_and_warm_start_at_two_replanning_rates():
+    from checkpoints import bundled, load_policy
+
+    policy = load_policy(bundled("pusht"))
+    points = grid(policy)
+    kinds = [p.kind for p in points]
+    assert kinds.count("plain") == 8 + 8 + 4 + 4 and kinds.count("Falcon") == 9 and kinds.count("warm start") == 6
+    assert len({p.label for p in points}) == len(points)
+    assert {p.action_steps for p in points} == {policy.action_steps, replan_steps(policy.action_steps)} == {8, 2}
+    falcon = [p for p in points if p.kind == "Falcon" and p.solver == "ddpm"]
+    eps = {p.setting: p.falcon["epsilon"] for p in falcon}
+    assert eps["looser"] == 2 * eps["recommended"] == 4 * eps["tighter"]
+    assert len(grid(policy, smoke=True)) < 8
+
+
+def test_frontier_smoke_writes_summary_plot_and_section(tmp_path):
+    out = tmp_path / "fr"
+    _ok(["bench", "frontier", "pusht", "--smoke", "--out", str(out), "--workers", "1"])
+    summary = json.loads((out / "frontier_pusht.json").read_text())
+    assert summary["smoke"] and set(summary["tally"]) == set(MEASURES)
+    seeds = {r["label"]: r["summary"]["episodes"] for r in summary["rows"]}
+    confirmed = {r["label"] for r in summary["rows"] if r["summary"]["episodes"] == 3}
+    assert set(seeds.values()) <= {2, 3} and confirmed  # the frontier's plain points at least
+    assert all(set(r["verdict"]) == set(MEASURES) for r in summary["rows"])
+    assert (out / "frontier_pusht.png").stat().st_size > 10_000
+    md = (out / "BENCHMARKS.md").read_text()
+    assert "### Frontier: pusht" in blocks(md, "frontier")["pusht"] and "| ddim-1 plain, T_a 8 | 3 |" in md
+    # the report keeps the section when `falcon bench` regenerates the rest of it
+    report = {"command": "c", "date": "d", "machine": "m", "torch": "t", "threads": 1, "workers": 1, "seeds": [0]}
+    write_markdown(out / "BENCHMARKS.md", {**report, "results": {}, "plots": {}})
+    assert blocks((out / "BENCHMARKS.md").read_text(), "frontier") == blocks(md, "frontier")
+
+
+def test_upserted_blocks_replace_in_place():
+    text = upsert_block("# r\n\nmiddle\n", "frontier", "lift", ["one"])
+    text = upsert_block(text, "frontier", "can", ["two"])
+    text = upsert_block(text, "frontier", "lift", ["three"])
+    assert (
+        text.index("three") < text.index("two")
+        and "one" not in text
+        and list(blocks(text, "frontier"))
+        == [
+            "lift",
+            "can",
+        ]
+    )
+
+
+def test_the_committed_report_sections_are_rendered_from_the_committed_summaries():
+    """Fails when a frontier or protocol section of BENCHMARKS.md was edited by hand or its JSON changed."""
+    md = (ROOT / "BENCHMARKS.md").read_text()
+    for kind, render in (("frontier", frontier_markdown), ("protocol", protocol_markdown)):
+        found = blocks(md, kind)
+        for path in sorted((ROOT / "benchmarks").glob(f"{kind}_*.json")):
+            summary = json.loads(path.read_text())
+            args = (summary, "benchmarks/") if kind == "frontier" else (summary,)
+            assert found[summary["env"]] == upsert_block("", kind, summary["env"], render(*args)).lstrip("\n")

@@ -46,6 +46,7 @@ ActionSteps = Annotated[
     typer.Option(min=1, help="T_a: actions executed per chunk (default: the checkpoint's; fewer = more closed-loop)."),
 ]
 
+
 def _protocol(name: str) -> str:
     """``success`` or ``paper`` (any case), else a one-line error."""
     if name.lower() not in ("success", "paper"):

@@ -37,6 +37,7 @@ def _row(label: str, kind: str, success: int, nfe: float, ms: float, n: int = 20
             "latency_ms_p50": ms * 8,
             "latency_ms_p95": ms * 9,
             "reuse_rate": 0.5 if kind != "plain" else 0.0,
+            "wall_s": 10.0,
         },
     }
 
@@ -101,7 +102,7 @@ def test_frontier_smoke_writes_summary_plot_and_section(tmp_path):
     assert all(set(r["verdict"]) == set(MEASURES) for r in summary["rows"])
     assert (out / "frontier_pusht.png").stat().st_size > 10_000
     md = (out / "BENCHMARKS.md").read_text()
-    assert "### Frontier: pusht" in blocks(md, "frontier")["pusht"] and "| ddim-1 plain, T_a 8 | 3 |" in md
+    assert "## Frontier: pusht" in blocks(md, "frontier")["pusht"] and "| ddim-1 plain, T_a 8 | 3 |" in md
     # the report keeps the section when `falcon bench` regenerates the rest of it
     report = {"command": "c", "date": "d", "machine": "m", "torch": "t", "threads": 1, "workers": 1, "seeds": [0]}
     write_markdown(out / "BENCHMARKS.md", {**report, "results": {}, "plots": {}})
@@ -126,9 +127,12 @@ def test_upserted_blocks_replace_in_place():
 def test_the_committed_report_sections_are_rendered_from_the_committed_summaries():
     """Fails when a frontier or protocol section of BENCHMARKS.md was edited by hand or its JSON changed."""
     md = (ROOT / "BENCHMARKS.md").read_text()
-    for kind, render in (("frontier", frontier_markdown), ("protocol", protocol_markdown)):
-        found = blocks(md, kind)
-        for path in sorted((ROOT / "benchmarks").glob(f"{kind}_*.json")):
-            summary = json.loads(path.read_text())
-            args = (summary, "benchmarks/") if kind == "frontier" else (summary,)
-            assert found[summary["env"]] == upsert_block("", kind, summary["env"], render(*args)).lstrip("\n")
+    found = blocks(md, "frontier")
+    for path in sorted((ROOT / "benchmarks").glob("frontier_*.json")):
+        summary = json.loads(path.read_text())
+        lines = frontier_markdown(summary, "benchmarks/")
+        assert found[summary["env"]] == upsert_block("", "frontier", summary["env"], lines).lstrip("\n")
+    protocols = [json.loads(p.read_text()) for p in sorted((ROOT / "benchmarks").glob("protocol_*.json"))]
+    if protocols:
+        lines = protocol_markdown(protocols)
+        assert blocks(md, "protocol")["all"] == upsert_block("", "protocol", "all", lines).lstrip("\n")

@@ -53,7 +53,7 @@ def test_protocol_command_smoke_writes_the_summary_and_its_section(tmp_path):
     assert set(summary["rows"]) == {"success", "paper"} and summary["rows"]["paper"]["decisions"] == 6
     assert "nfe_per_step" in summary["rows"]["paper"] and summary["command"].startswith("falcon bench protocol pusht")
     md = (out / "BENCHMARKS.md").read_text()
-    assert "<!-- protocol:pusht -->" in md and "### Paper protocol: pusht, ddim-16 Falcon" in md
+    assert "<!-- protocol:all -->" in md and "## Paper protocol" in md and "| pusht | ddim-16 Falcon |" in md
 
 
 def test_eval_records_the_protocol(tmp_path):

@@ -16,6 +16,7 @@ from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
 from ..summary import summarize
 from ..ui import console, progress_bar
+from .arms import SMOKE_EPISODES, SMOKE_HORIZON
 from .plots import plot_ablation
 from .run import common_options
 
@@ -35,7 +36,7 @@ def ablate(
     out: Path = typer.Option(Path("results/bench"), help="Folder for the JSON, log and PNG."),
     workers: Workers = 2,
     threads: Threads = None,
-    smoke: bool = typer.Option(False, help="2 episodes of 24 steps per value."),
+    smoke: bool = typer.Option(False, help="2 episodes of 24 steps per value, in one process."),
 ) -> None:
     """Score and NFE speedup against one Falcon parameter (the paper's ablations), or adaptive vs fixed starts."""
     from checkpoints import bundled
@@ -57,7 +58,8 @@ def ablate(
         "selection": "adaptive,K/2,K/5",
     }
     vals = [v.strip() for v in (values or defaults[param]).split(",") if v.strip()]
-    episodes, extra = (2, {"max_steps": 24}) if smoke else (episodes, {})
+    episodes, extra = (SMOKE_EPISODES, {"max_steps": SMOKE_HORIZON}) if smoke else (episodes, {})
+    workers, threads = (1, threads or 1) if smoke else (workers, threads)
     seeds = list(range(seed, seed + episodes))
     out.mkdir(parents=True, exist_ok=True)
     log = out / f"ablate_{slug(env)}_{param}.episodes.jsonl"

@@ -13,6 +13,12 @@ from ..summary import summarize
 
 ARMS = ("plain", "Falcon", "Falcon shift", "equal-NFE", "warm start")
 
+# --smoke checks the pipeline, not the numbers: short episodes, run in this process on one torch thread (spawning
+# workers and loading the policy in them would cost more than the episodes), DDPM at 10 steps
+SMOKE_EPISODES = 2
+SMOKE_HORIZON = 24
+SMOKE_STEPS = {"ddpm": 10}
+
 
 def falcon_arms(policy, solver: str, n: int) -> tuple[RunSpec, RunSpec, bool]:
     """Falcon in the paper's scheme and time-aligned, with the checkpoint's other recommended parameters.

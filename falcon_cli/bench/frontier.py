@@ -29,7 +29,7 @@ from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
 from ..summary import summarize
 from ..ui import console, progress_bar
-from .arms import smoke_extra
+from .arms import SMOKE_EPISODES, SMOKE_HORIZON, smoke_extra
 from .report import machine_description
 
 PLAIN_STEPS = {"ddim": (1, 2, 3, 4, 6, 8, 12, 16), "dpmsolver++": (1, 2, 3, 4, 6, 8, 12, 16), "ddpm": (10, 25, 50, 100)}
@@ -109,7 +109,7 @@ def grid(policy: Any, smoke: bool = False) -> list[Point]:
 def point_row(point: Point, summary: dict) -> dict:
     """The committed record of one point: its configuration and the measures the tables and verdicts use."""
     keep = ("episodes", "success_rate", "success_ci95", "mean_score", "score_ci95", "nfe_mean", "speedup")
-    keep += ("nfe_per_step", "policy_ms_per_step", "latency_ms_p50", "latency_ms_p95", "reuse_rate")
+    keep += ("nfe_per_step", "policy_ms_per_step", "latency_ms_p50", "latency_ms_p95", "reuse_rate", "wall_s")
     return {"label": point.label, **asdict(point), "summary": {k: summary[k] for k in keep if k in summary}}
 
 
@@ -210,7 +210,9 @@ def frontier(
     md: Path | None = typer.Option(None, help="Report whose frontier sections to update (default: BENCHMARKS.md)."),
     workers: Workers = 2,
     threads: Threads = None,
-    smoke: bool = typer.Option(False, help="A few points, 2 episodes of 24 steps (3 confirmed): checks the pipeline."),
+    smoke: bool = typer.Option(
+        False, help="A few points, 2 episodes of 24 steps (3 confirmed), in one process: checks the pipeline."
+    ),
 ) -> None:
     """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
     from checkpoints import bundled
@@ -222,12 +224,12 @@ def frontier(
     for env in envs:
         get_task(env)
     if smoke:
-        episodes, confirm = 2, 3
+        episodes, confirm, workers, threads = SMOKE_EPISODES, SMOKE_EPISODES + 1, 1, threads or 1
         summaries = out if summaries == Path("benchmarks") else summaries
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     out.mkdir(parents=True, exist_ok=True)
     summaries.mkdir(parents=True, exist_ok=True)
-    extra = smoke_extra(24 if smoke else None, protocol)
+    extra = smoke_extra(SMOKE_HORIZON if smoke else None, protocol)
     command = " ".join(
         ["falcon bench frontier", *envs, f"--episodes {episodes}", f"--confirm {confirm}", f"--seed {seed}"]
         + ([f"--protocol {protocol}"] if protocol != "success" else [])
@@ -259,6 +261,7 @@ def frontier(
             "smoke": smoke,
             "rows": rows,
             "tally": {m: tally(rows, m) for m in MEASURES},
+            "episode_seconds": sum(r["summary"]["wall_s"] for r in rows),  # the run's cost, summed over episodes
         }
         path = summaries / f"frontier_{slug(env)}.json"
         path.write_text(json.dumps(summary, indent=1) + "\n")

@@ -5,7 +5,7 @@ and in the paper's (Diffusion Policy's runner: the task's full horizon, NFE aver
 Up to the first success the two runs are the same episode, so success must agree seed by seed (checked here);
 what differs is the NFE of the decisions after success. The plain solver needs no run: its NFE is its step count
 in either protocol, and its success agrees the same way. The summary is committed as
-``benchmarks/protocol_<env>.json``; ``BENCHMARKS.md`` renders its section from it.
+``benchmarks/protocol_<env>.json``; ``BENCHMARKS.md``'s "Paper protocol" section renders from every such file.
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ import numpy as np
 import typer
 
 from ..common import bundled_envs, falcon_params, load_checked, slug, solver_steps
-from ..options import Seed, SolverName, Threads, Workers
+from ..options import Seed, SolverName, Steps, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
 from ..summary import summarize
 from ..ui import console, progress_bar
-from .arms import smoke_extra
+from .arms import SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, smoke_extra
 from .report import machine_description
 
 KEPT = ("success_rate", "success_ci95", "nfe_mean", "nfe_std", "speedup", "nfe_per_step", "reuse_rate", "decisions")
@@ -71,6 +71,7 @@ def gap_explained(ours: float, paper_protocol: float, paper: float | None) -> fl
 def protocol(
     envs: list[str] | None = typer.Argument(None, help="Envs (default: every env with a bundled checkpoint)."),
     solver: SolverName = "ddpm",
+    steps: Steps = None,
     episodes: Annotated[int, typer.Option(min=1, help="Episodes per protocol, on test seeds from --seed.")] = 50,
     seed: Seed = TEST_SEED_START,
     out: Path = typer.Option(Path("results/protocol"), help="Folder for the episode logs."),
@@ -78,7 +79,9 @@ def protocol(
     md: Path | None = typer.Option(None, help="Report whose protocol sections to update (default: BENCHMARKS.md)."),
     workers: Workers = 2,
     threads: Threads = None,
-    smoke: bool = typer.Option(False, help="2 episodes with a 24-step horizon: checks the pipeline."),
+    smoke: bool = typer.Option(
+        False, help="2 episodes with a 24-step horizon, DDPM at 10 steps, in one process: checks the pipeline."
+    ),
 ) -> None:
     """The recommended Falcon arm in our protocol and the paper's, on the same seeds, beside the paper's speedup."""
     from checkpoints import bundled
@@ -89,14 +92,16 @@ def protocol(
     for env in envs:
         get_task(env)
     if smoke:
-        episodes = 2
+        episodes, workers, threads = SMOKE_EPISODES, 1, threads or 1
         summaries = out if summaries == Path("benchmarks") else summaries
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     out.mkdir(parents=True, exist_ok=True)
     summaries.mkdir(parents=True, exist_ok=True)
     seeds = list(range(seed, seed + episodes))
     command = " ".join(
-        ["falcon bench protocol", *envs, f"--solver {solver}", f"--episodes {episodes}", f"--seed {seed}"]
+        ["falcon bench protocol", *envs, f"--solver {solver}"]
+        + ([f"--steps {steps}"] if steps else [])
+        + [f"--episodes {episodes}", f"--seed {seed}"]
         + [f"--out {shlex.quote(str(out))}", f"--summaries {shlex.quote(str(summaries))}"]
         + [f"--md {shlex.quote(str(md))}", f"--workers {workers}"]
         + ([f"--threads {threads}"] if threads else [])
@@ -106,14 +111,14 @@ def protocol(
         task = get_task(env)
         ckpt = bundled(env)
         policy = load_checked(env, ckpt)
-        n = solver_steps(solver, policy, None)
+        n = solver_steps(solver, policy, steps or (SMOKE_STEPS.get(solver) if smoke else None))
         params = falcon_params(policy, solver, {})
         log = out / f"protocol_{slug(env)}.jsonl"
         runs = {}
         with progress_bar() as progress:
             for name in ("success", "paper"):
                 spec = RunSpec(solver, n, params, f"{env} {solver}-{n} Falcon, {name} protocol")
-                spec.extra = smoke_extra(24 if smoke else None, name)
+                spec.extra = smoke_extra(SMOKE_HORIZON if smoke else None, name)
                 eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress, threads)
                 runs[name] = eps
         rows = {}
@@ -132,7 +137,7 @@ def protocol(
             "solver": solver,
             "steps": n,
             "falcon": params,
-            "horizon": 24 if smoke else task.max_steps,
+            "horizon": SMOKE_HORIZON if smoke else task.max_steps,
             "action_steps": policy.action_steps,
             "seeds": [seeds[0], seeds[-1]],
             "smoke": smoke,
@@ -143,8 +148,9 @@ def protocol(
         }
         path = summaries / f"protocol_{slug(env)}.json"
         path.write_text(json.dumps(summary, indent=1) + "\n")
+        committed = [json.loads(f.read_text()) for f in sorted(summaries.glob("protocol_*.json"))]
         text = md.read_text() if md.exists() else "# Falcon benchmarks\n"
-        md.write_text(upsert_block(text, "protocol", env, protocol_markdown(summary)))
+        md.write_text(upsert_block(text, "protocol", "all", protocol_markdown(committed)))
         s, p = rows["success"], rows["paper"]
         console.print(
             f"{env} {solver}-{n} Falcon: NFE speedup {s['speedup']:.2f}x ending at success, {p['speedup']:.2f}x over "

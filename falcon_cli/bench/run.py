@@ -17,7 +17,7 @@ from ..common import bundled_envs, load_checked, parse_solvers, slug, solver_key
 from ..options import Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..ui import console, progress_bar
-from .arms import ARMS, run_solver
+from .arms import ARMS, SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, run_solver
 from .plots import plot_env
 from .report import HEADER, checks, machine_description, row_cells, write_markdown
 
@@ -64,7 +64,9 @@ def run(
     protocol: Protocol = "success",
     workers: Workers = 2,
     threads: Threads = None,
-    smoke: bool = typer.Option(False, help="2 episodes of 24 steps per arm: checks the pipeline, not the numbers."),
+    smoke: bool = typer.Option(
+        False, help="2 episodes of 24 steps per arm, DDPM at 10 steps, in one process: checks the pipeline only."
+    ),
     fresh: bool = typer.Option(False, help="Delete earlier episode logs instead of resuming from them."),
 ) -> None:
     """Five arms per env and solver (plain, Falcon, Falcon shift, equal-NFE, warm start); resumable."""
@@ -77,7 +79,11 @@ def run(
         get_task(env)
     steps_for = parse_steps(steps)
     solver_keys = parse_solvers(solvers)
-    episodes, smoke_steps = (2, 24) if smoke else (episodes, None)
+    episodes, smoke_steps = (SMOKE_EPISODES, SMOKE_HORIZON) if smoke else (episodes, None)
+    if smoke:
+        given = {solver_key(item.partition("=")[0]) for item in steps.split(",") if item.strip()}
+        steps_for.update({k: v for k, v in SMOKE_STEPS.items() if k not in given})
+        workers, threads = 1, threads or 1
     md_given = md is not None  # recorded, so the command reruns into the same report
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     seeds = list(range(seed, seed + episodes))

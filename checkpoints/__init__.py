@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+from functools import lru_cache
 from pathlib import Path
 
 from .policy import CheckpointError, DiffusionPolicy, load_our_policy, save_policy
@@ -17,7 +19,7 @@ def load_policy(path: str | Path) -> DiffusionPolicy:
     Example::
 
         >>> policy = load_policy("checkpoints/pusht")
-        >>> policy = load_policy("epoch=0550-test_mean_score=0.969.ckpt")
+        >>> policy = load_policy("epoch=0550-test_mean_score=0.969.ckpt")  # doctest: +SKIP
     """
     path = Path(path)
     if not path.exists():
@@ -29,9 +31,34 @@ def load_policy(path: str | Path) -> DiffusionPolicy:
     return load_our_policy(path)
 
 
+def checkpoint_digest(path: str | Path) -> str:
+    """A short content hash of a checkpoint (our directory's ``config.json`` + ``model.safetensors``, or the file),
+    so results and resumable logs know which weights made them, whatever the path.
+
+    >>> len(checkpoint_digest("checkpoints/pusht"))
+    16
+    """
+    p = Path(path).resolve()
+    files = [p / n for n in ("config.json", "model.safetensors") if (p / n).is_file()] if p.is_dir() else [p]
+    if not files or not all(f.is_file() for f in files):
+        raise CheckpointError(f"checkpoint not found: {path}")
+    return _digest(tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files))
+
+
+@lru_cache(maxsize=64)
+def _digest(files: tuple[tuple[str, int, int], ...]) -> str:
+    h = hashlib.sha256()
+    for name, _, _ in files:
+        h.update(Path(name).name.encode())
+        with open(name, "rb") as fh:
+            for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()[:16]
+
+
 def bundled(env: str) -> Path:
     """Path of the checkpoint bundled for ``env``."""
     return BUNDLED / env
 
 
-__all__ = ["CheckpointError", "DiffusionPolicy", "bundled", "load_policy", "save_policy"]
+__all__ = ["CheckpointError", "DiffusionPolicy", "bundled", "checkpoint_digest", "load_policy", "save_policy"]

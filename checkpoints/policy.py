@@ -204,16 +204,19 @@ def load_our_policy(path: str | Path) -> DiffusionPolicy:
         config = json.loads(cfg_path.read_text())
     except json.JSONDecodeError as e:
         raise CheckpointError(f"{cfg_path} is corrupt or truncated: {e}") from e
-    if config.get("format") != FORMAT:
-        raise CheckpointError(f"{cfg_path}: unknown format {config.get('format')!r}, expected {FORMAT!r}")
+    if not isinstance(config, dict) or config.get("format") != FORMAT:
+        got = config.get("format") if isinstance(config, dict) else type(config).__name__
+        raise CheckpointError(f"{cfg_path}: unknown format {got!r}, expected {FORMAT!r}")
+    from .config_schema import check_weights, validate_config
+
+    validate_config(config, cfg_path)  # before anything is allocated
     try:
         state = load_file(str(weights))
     except Exception as e:  # safetensors raises its own error types for truncated headers/data
         raise CheckpointError(f"{weights} is corrupt or truncated: {e}") from e
+    with torch.device("meta"):  # the shapes the config's net needs, without allocating it
+        expected = build_net(config).state_dict()
+    check_weights(state, expected, weights)
     net = build_net(config)
-    missing, unexpected = net.load_state_dict(state, strict=False)
-    if missing or unexpected:
-        raise CheckpointError(
-            f"{weights} does not match its config: missing {missing[:3]}, unexpected {unexpected[:3]}"
-        )
+    net.load_state_dict(state)
     return DiffusionPolicy(config, net)

@@ -17,6 +17,7 @@ from .task_spec import TaskSpec
 
 MM = 1000.0  # pymunk works in millimetres (its collision slop is 0.1 units); the interface is in metres
 X_RANGE, Y_RANGE = (0.15, 0.70), (-0.50, 0.50)
+MAX_DELTA = 0.1  # relative actions: the largest effector move per step and axis (m), the action box
 BLOCK_HALF = 0.02
 EFFECTOR_RADIUS = 0.0055
 TARGET_HALF = 0.06
@@ -100,7 +101,7 @@ class BlockPushEnv(gym.Env):
                 np.array([X_RANGE[0], Y_RANGE[0]]), np.array([X_RANGE[1], Y_RANGE[1]]), dtype=np.float32
             )
         else:
-            self.action_space = spaces.Box(-0.1, 0.1, shape=(2,), dtype=np.float32)
+            self.action_space = spaces.Box(-MAX_DELTA, MAX_DELTA, shape=(2,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float32)
         self._rs: np.random.RandomState | None = None
         self.sim = BlockPushSim()
@@ -147,7 +148,8 @@ class BlockPushEnv(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,) or not np.isfinite(action).all():
             raise ValueError(f"BlockPush action must be a finite [dx, dy] (or [x, y] with abs_action), got {action!r}")
-        target = action if self.abs_action else self.effector_target + action
+        # a relative action is clipped to its declared box (one step moves the effector at most 0.1 m per axis)
+        target = action if self.abs_action else self.effector_target + np.clip(action, -MAX_DELTA, MAX_DELTA)
         target = np.array([np.clip(target[0], *X_RANGE), np.clip(target[1], *Y_RANGE)])
         self.effector_target = target
         self.sim.step(target)

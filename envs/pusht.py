@@ -73,8 +73,8 @@ class PushTSim:
 
         >>> sim = PushTSim()
         >>> sim.set_state(np.array([100.0, 100.0, 256.0, 256.0, np.pi / 4]))
-        >>> round(coverage(sim.block_pose), 6)
-        1.0
+        >>> round(coverage(sim.block_pose), 3)  # a state names the body's position, not the goal T's pose
+        0.298
     """
 
     def __init__(self) -> None:
@@ -213,8 +213,10 @@ class PushTEnv(gym.Env):
         )
         if options and options.get("reset_to_state") is not None:
             state = np.asarray(options["reset_to_state"], dtype=np.float64)
-            if state.shape != (5,):
-                raise ValueError(f"reset_to_state must be [agent_x, agent_y, block_x, block_y, angle], got {state}")
+            if state.shape != (5,) or not np.isfinite(state).all():
+                raise ValueError(
+                    f"reset_to_state must be 5 finite numbers [agent_x, agent_y, block_x, block_y, angle], got {state}"
+                )
         self.sim = PushTSim()  # a fresh world every episode, as the original, so no contact cache carries over
         self.sim.set_state(state, legacy=self.legacy)
         self._last_action = None

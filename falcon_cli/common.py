@@ -5,6 +5,7 @@ Every function turns a user mistake into a one-line usage error (Typer's exit co
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from multiprocessing import get_context
 from pathlib import Path
@@ -55,9 +56,13 @@ def falcon_params(policy: Any, solver: str, overrides: dict[str, Any]) -> dict[s
     base = FalconConfig(**rec).to_dict()
     base.update({k: v for k, v in overrides.items() if v is not None})
     try:
-        return FalconConfig(**base).to_dict()
+        params = FalconConfig(**base).to_dict()
     except ValueError as e:  # FalconInputError: an out-of-range option
         raise typer.BadParameter(str(e)) from None
+    k = len(policy.alphas_cumprod)
+    if params["k_min"] >= k:
+        raise typer.BadParameter(f"--k-min {params['k_min']} >= the schedule's {k} train steps: none would be scored")
+    return params
 
 
 def load_checked(env: str, ckpt: Path) -> Any:
@@ -115,6 +120,29 @@ def bundled_envs() -> list[str]:
 
     names = [*eval_envs(), *(f"metaworld/{t}" for t in METAWORLD_TASKS)]
     return [env for env in names if (bundled(env) / "config.json").exists()]
+
+
+def check_writable(path: Path, what: str = "output") -> None:
+    """Refuse, before any work, an output path that cannot be written (a folder, a read-only file or folder): one
+    line, exit code 2. Creates the missing parent folders.
+
+    >>> try:
+    ...     check_writable(Path("checkpoints"))
+    ... except typer.BadParameter as e:
+    ...     print(e)
+    cannot write output checkpoints: it is a folder
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise typer.BadParameter(f"cannot write {what} {path}: it is a folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise typer.BadParameter(f"cannot write {what} {path}: {e.strerror}") from None
+    if path.exists() and not os.access(path, os.W_OK):
+        raise typer.BadParameter(f"cannot write {what} {path}: it is read-only")
+    if not os.access(path.parent, os.W_OK):
+        raise typer.BadParameter(f"cannot write {what} {path}: its folder {path.parent} is not writable")
 
 
 def check_action_steps(policy: Any, action_steps: int) -> int:

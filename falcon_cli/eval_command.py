@@ -17,15 +17,17 @@ from . import options as o
 from .common import (
     FALCON_PARAMS,
     check_action_steps,
+    check_writable,
     checkpoint_for,
     falcon_params,
     load_checked,
+    slug,
     solver_key,
     solver_steps,
 )
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
-from .runner import PROTOCOLS, RunSpec, run_arm
+from .runner import PROTOCOLS, RunSpec, move_aside, run_arm
 from .summary import summarize
 from .ui import console, progress_bar
 
@@ -85,10 +87,13 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
         arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
     seeds = list(range(opts.seed, opts.seed + opts.episodes))
     json_path = opts.json_path
-    log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{env}.episodes.jsonl")
-    log.parent.mkdir(parents=True, exist_ok=True)
-    if not opts.resume and log.exists():
-        log.unlink()
+    log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{slug(env)}.episodes.jsonl")
+    for path in (log, *([json_path] if json_path else [])):
+        check_writable(path)  # before the run, not after it
+    if opts.video:
+        check_writable(opts.video / "probe", what="video folder")
+    if not opts.resume and (moved := move_aside(log)):
+        console.print(f"moved the earlier episode log {log} to {moved} (--resume continues a log instead)")
     rows, runs = [], []
     video = str(opts.video) if opts.video else None
     with progress_bar() as progress:

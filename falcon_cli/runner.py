@@ -57,13 +57,61 @@ class RunSpec:
 
     @property
     def key(self) -> str:
-        """Identity of the arm in the resumable episode log (the label is only for display)."""
+        """Identity of the arm (the label is only for display); ``run_key`` adds the env, weights and protocol."""
         d = {"solver": self.solver, "steps": self.steps, "falcon": self.falcon}
         if self.warm:
             d["warm"] = self.warm
         if self.extra:
             d["extra"] = self.extra
         return json.dumps(d, sort_keys=True)
+
+
+def run_key(env_name: str, ckpt: str | Path, spec: RunSpec) -> str:
+    """Identity of an arm's episodes in a resumable log: the arm, the env, the checkpoint's content hash and the
+    protocol, so a log is never resumed into another env's, checkpoint's or protocol's report."""
+    from checkpoints import checkpoint_digest
+
+    d = json.loads(spec.key)
+    d.update(env=env_name, checkpoint=checkpoint_digest(ckpt), protocol=spec.extra.get("protocol", "success"))
+    return json.dumps(d, sort_keys=True)
+
+
+def read_log(log: Path, key: str, seeds: list[int]) -> tuple[dict[int, dict], int]:
+    r"""The episodes of run ``key`` on ``seeds`` in a JSON-lines log, and how many lines could not be read
+    (cut by an interruption, or not an episode record); other runs' lines are left alone.
+
+    >>> import tempfile
+    >>> log = Path(tempfile.mkdtemp()) / "l.jsonl"
+    >>> _ = log.write_text('{"run": "a", "episode": {"seed": 1}}\n{"run": "b", "episode": {"seed": 1}}\n[1]\n{"ru')
+    >>> read_log(log, "a", [1, 2])
+    ({1: {'seed': 1}}, 2)
+    """
+    done, bad = {}, 0
+    with log.open("rb") as fh:
+        for raw in fh:
+            try:
+                rec = json.loads(raw)
+                ok = isinstance(rec, dict) and isinstance(rec.get("episode"), dict)
+                seed = rec["episode"].get("seed") if ok else None
+                ok = ok and isinstance(rec.get("run"), str) and isinstance(seed, int) and not isinstance(seed, bool)
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                ok = False
+            if not ok:
+                bad += 1
+            elif rec["run"] == key and seed in seeds:
+                done[seed] = rec["episode"]
+    return done, bad
+
+
+def move_aside(log: Path) -> Path | None:
+    """Rename an existing ``log`` to the first free ``log.N.bak`` (never delete a run's episodes); None if absent."""
+    if not log.exists():
+        return None
+    n = 1
+    while (dest := log.with_name(f"{log.name}.{n}.bak")).exists():
+        n += 1
+    log.rename(dest)
+    return dest
 
 
 _CACHE: dict = {}
@@ -178,14 +226,13 @@ def run_arm(
 ) -> list[dict]:
     """Run ``spec`` on ``seeds``; finished episodes go to the JSON-lines ``log`` as they end (resumable)."""
     done: dict[int, dict] = {}
+    key = run_key(env_name, ckpt, spec)
     if log is not None and resume and log.exists():
-        for line in log.read_text().splitlines():
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut by an interruption
-            if rec.get("run") == spec.key and rec["episode"]["seed"] in seeds:
-                done[rec["episode"]["seed"]] = rec["episode"]
+        done, bad = read_log(log, key, seeds)
+        if bad:
+            from .ui import console
+
+            console.print(f"{log}: skipped {bad} unreadable line(s) (cut by an interruption, or not an episode record)")
     todo = [s for s in seeds if s not in done]
     threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
     jobs = [(env_name, ckpt, spec.__dict__, s, threads, video_dir) for s in todo]
@@ -197,7 +244,7 @@ def run_arm(
     def finish(rec: dict) -> None:
         done[rec["seed"]] = rec
         if fh:
-            fh.write(json.dumps({"run": spec.key, "episode": rec}) + "\n")
+            fh.write(json.dumps({"run": key, "episode": rec}) + "\n")
             fh.flush()
         if progress:
             progress.advance(task_id)

@@ -329,6 +329,7 @@ def train(
             "parameters": n_params,
             "final_loss_ema": running,
             "finished": final,
+            "num_train_timesteps": config["scheduler"]["num_train_timesteps"],  # loading checks the schedule
         }
         save_checkpoint(out, config, ema.model, training)
 

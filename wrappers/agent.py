@@ -100,6 +100,11 @@ class FalconActionChunkWrapper:
             self.solver = make_solver(solver, policy.alphas_cumprod, num_inference_steps, **options)
         if falcon is not None and not isinstance(falcon, FalconConfig):
             raise FalconInputError(f"falcon must be a FalconConfig or None, got {type(falcon).__name__}")
+        k = len(policy.alphas_cumprod)
+        if falcon is not None and falcon.k_min >= k:
+            raise FalconInputError(
+                f"FalconConfig.k_min {falcon.k_min} >= the schedule's {k} train steps: no latent would be scored"
+            )
         self.falcon = falcon
         if warm_start is not None and (falcon is not None or not isinstance(warm_start, WarmStartConfig)):
             raise FalconInputError("warm_start must be a WarmStartConfig, and is a baseline: use it without falcon")
@@ -111,6 +116,8 @@ class FalconActionChunkWrapper:
         ):
             raise FalconInputError(f"stats_window must be a positive int or None (keep all), got {stats_window!r}")
         self.stats_window = None if stats_window is None else int(stats_window)
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            self._expand_seeds(seed, 1)  # a bad seed is named here, not at the first act()
         self.seed = seed
         self.device = torch.device(device)
         self.num_envs: int | None = None
@@ -122,6 +129,18 @@ class FalconActionChunkWrapper:
         clip = self.solver.clip_sample_range if self.spec.clip_sample else None
         self._tweedie_clip = clip
         self._overlap = self.spec.horizon - self.spec.action_steps
+
+    def _check_actions(self, out: Any, shape: torch.Size) -> np.ndarray:
+        """The policy's ``unnormalize_action`` output as float32 numpy, refused unless it is a finite tensor of the
+        input's shape [B, T_a, action_dim] (a wrong shape would broadcast or copy silently into the actions)."""
+        name = f"{type(self.policy).__name__}.unnormalize_action"
+        if not isinstance(out, torch.Tensor):
+            raise FalconInputError(f"{name} must return a torch.Tensor, got {type(out).__name__}")
+        if tuple(out.shape) != tuple(shape):
+            raise FalconInputError(f"{name} returned shape {tuple(out.shape)}, expected {tuple(shape)}")
+        if not torch.isfinite(out).all():
+            raise FalconInputError(f"{name} returned non-finite actions (NaN or inf)")
+        return out.to(torch.float32).cpu().numpy()
 
     # ------------------------------------------------------------------ state
     def reset(self, seed: int | Sequence[int] | None = None, env_ids: Sequence[int] | None = None) -> None:
@@ -145,11 +164,18 @@ class FalconActionChunkWrapper:
     def _expand_seeds(self, seed: int | Sequence[int] | None, n: int) -> list[int | None]:
         if seed is None:
             return [None] * n
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer | Sequence | np.ndarray):
+            raise FalconInputError(f"seed must be an int, a sequence of ints or None, got {seed!r}")
         if isinstance(seed, int | np.integer):
-            return [int(seed) + i for i in range(n)]
-        seeds = [int(s) for s in seed]
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            if any(isinstance(s, bool) or not isinstance(s, int | np.integer) for s in seed):
+                raise FalconInputError(f"seeds must be ints, got {list(seed)!r}")
+            seeds = [int(s) for s in seed]
         if len(seeds) != n:
             raise FalconInputError(f"expected {n} seeds (one per reset env), got {len(seeds)}")
+        if any(not 0 <= s < 2**63 for s in seeds):  # torch's generators take 63 bits: larger seeds would repeat
+            raise FalconInputError(f"seeds must lie in [0, 2**63), got {[s for s in seeds if not 0 <= s < 2**63][0]}")
         return seeds
 
     def _new_env(self, seed: int | None, keep: _EnvState | None = None) -> _EnvState:
@@ -271,7 +297,7 @@ class FalconActionChunkWrapper:
             chain_tail,
         )
         actions = clean[:, spec.action_start : spec.action_start + spec.action_steps, : spec.action_dim]
-        actions = self.policy.unnormalize_action(actions).to(torch.float32).cpu().numpy()
+        actions = self._check_actions(self.policy.unnormalize_action(actions), actions.shape)
         references = clean[:, spec.action_steps :, : spec.action_dim].clone()
 
         tf = time.perf_counter()

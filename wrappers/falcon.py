@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import asdict, dataclass
 
 import torch
@@ -37,18 +39,37 @@ class FalconConfig:
     score_stride: int = 1
 
     def __post_init__(self) -> None:
-        if self.epsilon < 0 or not 0 <= self.delta <= 1 or self.kappa < 0 or self.buffer_size < 1:
-            raise ValueError(
-                f"invalid FalconConfig {self}: need epsilon >= 0, 0 <= delta <= 1, kappa >= 0, buffer_size >= 1"
-            )
-        if self.score_stride < 1:
-            raise ValueError(f"score_stride must be >= 1, got {self.score_stride}")
+        _check_real("epsilon", self.epsilon, low=0.0)
+        _check_real("delta", self.delta, low=0.0, high=1.0)
+        _check_real("kappa", self.kappa, low=0.0)
+        _check_int("k_min", self.k_min, low=0)
+        _check_int("buffer_size", self.buffer_size, low=1)
+        _check_int("score_stride", self.score_stride, low=1)
+        if not isinstance(self.shift, bool):
+            raise ValueError(f"FalconConfig.shift must be True or False, got {self.shift!r}")
         if self.dist not in ("rms", "l2"):
-            raise ValueError(f"dist must be 'rms' or 'l2', got {self.dist!r}")
+            raise ValueError(f"FalconConfig.dist must be 'rms' or 'l2', got {self.dist!r}")
 
     def to_dict(self) -> dict:
         """Plain dict, for result files."""
         return asdict(self)
+
+
+def _check_real(name: str, value: object, low: float, high: float = math.inf) -> None:
+    """A finite real number in [low, high] (bools, strings and NaN refused, naming the option and the value)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"FalconConfig.{name} must be a finite number, got {value!r}")
+    if not low <= value <= high:
+        bounds = f">= {low:g}" if high == math.inf else f"in [{low:g}, {high:g}]"
+        raise ValueError(f"FalconConfig.{name} must be {bounds}, got {value!r}")
+
+
+def _check_int(name: str, value: object, low: int) -> None:
+    """An integer >= low (2.5, '3' and True refused; 3.0 is not an integer either)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"FalconConfig.{name} must be an integer, got {value!r}")
+    if value < low:
+        raise ValueError(f"FalconConfig.{name} must be >= {low}, got {value!r}")
 
 
 def tweedie(latents: torch.Tensor, eps: torch.Tensor, alpha_bar: torch.Tensor, clip: float | None) -> torch.Tensor:

@@ -113,6 +113,16 @@ class PolicySpec:
         ac = policy.alphas_cumprod
         if not isinstance(ac, torch.Tensor) or ac.ndim != 1 or len(ac) < 2:
             raise FalconInputError(f"alphas_cumprod must be a 1-D tensor [K], got {type(ac).__name__}")
+        if not torch.isfinite(ac).all() or ac.min() <= 0 or ac.max() > 1:
+            raise FalconInputError(
+                f"alphas_cumprod must lie in (0, 1], got values from {ac.min().item():.3g} to {ac.max().item():.3g}"
+            )
+        if (ac[1:] > ac[:-1]).any():
+            i = int(torch.nonzero(ac[1:] > ac[:-1])[0])
+            raise FalconInputError(
+                f"alphas_cumprod must not increase with the timestep (cumulative products): "
+                f"{ac[i].item():.6g} at t={i} < {ac[i + 1].item():.6g} at t={i + 1}"
+            )
         return cls(
             obs_steps=obs_steps,
             horizon=horizon,

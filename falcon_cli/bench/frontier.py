@@ -23,7 +23,7 @@ from typing import Annotated, Any
 
 import typer
 
-from ..common import bundled_envs, falcon_params, load_checked, slug
+from ..common import bundled_envs, check_writable, falcon_params, load_checked, slug
 from ..options import Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
@@ -229,6 +229,8 @@ def frontier(
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     out.mkdir(parents=True, exist_ok=True)
     summaries.mkdir(parents=True, exist_ok=True)
+    for path in (md, summaries / "probe.json", out / "probe.jsonl"):
+        check_writable(path)  # before the episodes, not after
     extra = smoke_extra(SMOKE_HORIZON if smoke else None, protocol)
     command = " ".join(
         ["falcon bench frontier", *envs, f"--episodes {episodes}", f"--confirm {confirm}", f"--seed {seed}"]

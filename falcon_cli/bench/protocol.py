@@ -19,7 +19,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..common import bundled_envs, falcon_params, load_checked, slug, solver_steps
+from ..common import bundled_envs, check_writable, falcon_params, load_checked, slug, solver_steps
 from ..options import Seed, SolverName, Steps, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
@@ -97,6 +97,8 @@ def protocol(
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     out.mkdir(parents=True, exist_ok=True)
     summaries.mkdir(parents=True, exist_ok=True)
+    for path in (md, summaries / "probe.json", out / "probe.jsonl"):
+        check_writable(path)  # before the episodes, not after
     seeds = list(range(seed, seed + episodes))
     command = " ".join(
         ["falcon bench protocol", *envs, f"--solver {solver}"]

@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from ..common import bundled_envs, load_checked, parse_solvers, slug, solver_key
+from ..common import bundled_envs, check_writable, load_checked, parse_solvers, slug, solver_key
 from ..options import Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..ui import console, progress_bar
@@ -87,7 +87,8 @@ def run(
     md_given = md is not None  # recorded, so the command reruns into the same report
     md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
     seeds = list(range(seed, seed + episodes))
-    out.mkdir(parents=True, exist_ok=True)
+    for path in (out / "bench.json", md):
+        check_writable(path)  # before hours of episodes, not after
     report = {
         "command": " ".join(
             ["falcon bench", *envs, f"--episodes {episodes}", f"--seed {seed}", f"--solvers {solvers}"]

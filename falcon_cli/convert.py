@@ -27,9 +27,13 @@ def convert(
     """Convert a checkpoint to our safetensors + JSON format (read without running pickled code)."""
     import torch
 
-    from checkpoints import load_policy, save_policy
+    from checkpoints import CheckpointError, load_policy, save_policy
 
-    policy = load_policy(src)
+    try:
+        policy = load_policy(src)
+    except CheckpointError as e:
+        console.print(f"[bold red]error:[/] {e}")
+        raise typer.Exit(code=2) from None
     config = {k: v for k, v in policy.config.items() if k != "format"}
     if action_steps is not None:
         config["action_steps"] = check_action_steps(policy, action_steps)

@@ -290,3 +290,50 @@ def test_seeds_outside_the_generators_range_are_refused(seed):
 def test_cli_values_that_would_silently_disable_falcon_are_refused(option, words):
     args = ["eval", "pusht", "--solver", "ddim", "--steps", "2", "--episodes", "1", "--workers", "1", option]
     assert words in _fails(args)
+
+
+def test_convert_refuses_a_missing_or_hostile_checkpoint(tmp_path):
+    result = CliRunner().invoke(app, ["convert", str(tmp_path / "missing.ckpt"), str(tmp_path / "out")])
+    assert result.exit_code == 2 and "not found" in result.output and "Traceback" not in result.output
+    path, words = _payloads(tmp_path)["zip bomb"]
+    result = CliRunner().invoke(app, ["convert", str(path), str(tmp_path / "out")])
+    assert result.exit_code == 2 and words in result.output.replace("\n", " ") and not (tmp_path / "out").exists()
+
+
+GADGETS = [
+    ("builtins", "eval"),
+    ("builtins", "exec"),
+    ("builtins", "getattr"),
+    ("builtins", "__import__"),
+    ("os", "system"),
+    ("subprocess", "Popen"),
+    ("torch", "load"),
+    ("torch.serialization", "load"),
+    ("numpy", "load"),
+    ("numpy.core.multiarray", "_reconstruct"),
+    ("copyreg", "_reconstructor"),
+    ("functools", "partial"),
+    ("dill._dill", "_create_function"),
+    ("dill._dill", "_create_type"),
+    ("dill._dill", "_eval_repr"),
+    ("pydoc", "locate"),
+    ("collections", "namedtuple"),
+]
+
+
+@pytest.mark.parametrize(("module", "name"), GADGETS)
+@pytest.mark.parametrize("opcode", ["GLOBAL", "INST"])
+def test_every_gadget_global_is_refused(tmp_path, module, name, opcode):
+    """Payloads that import a named callable (protocol 2 GLOBAL + REDUCE, or protocol 0 INST) never resolve it."""
+    from checkpoints import CheckpointError
+    from checkpoints.dp_loader import read_dp_checkpoint
+
+    if opcode == "GLOBAL":
+        body = b"\x80\x02" + f"c{module}\n{name}\n".encode() + b"X\x02\x00\x00\x00id\x85R."
+    else:  # protocol 0: INST builds module.name('id')
+        body = b"(S'id'\ni" + f"{module}\n{name}\n.".encode()
+    with pytest.raises(CheckpointError, match="refused"):
+        read_dp_checkpoint(_torch_zip(tmp_path / "g.ckpt", body))
+    # the same inside the config's inner `pickles`, read by our unpickler directly
+    with pytest.raises(CheckpointError, match="refused"):
+        read_dp_checkpoint(_saved(tmp_path / "p.ckpt", {"cfg": {}, "state_dicts": {}, "pickles": {"x": body}}))

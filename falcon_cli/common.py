@@ -5,6 +5,8 @@ Every function turns a user mistake into a one-line usage error (Typer's exit co
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from collections.abc import Callable
 from multiprocessing import get_context
@@ -120,6 +122,29 @@ def bundled_envs() -> list[str]:
 
     names = [*eval_envs(), *(f"metaworld/{t}" for t in METAWORLD_TASKS)]
     return [env for env in names if (bundled(env) / "config.json").exists()]
+
+
+RESULT_SCHEMA_VERSION = 1  # of `falcon eval --json` and the bench's JSON: bump when a field changes meaning
+
+
+def strict_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None, so the file is standard JSON (no ``NaN``).
+
+    >>> strict_json({"jsd": float("nan"), "ci": [0.1, float("inf")], "n": 3})
+    {'jsd': None, 'ci': [0.1, None], 'n': 3}
+    """
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict_json(v) for v in obj]
+    return obj
+
+
+def write_json(path: Path, obj: Any, indent: int | None = None) -> None:
+    """Write ``obj`` as standard JSON (non-finite floats as null)."""
+    Path(path).write_text(json.dumps(strict_json(obj), indent=indent, allow_nan=False) + ("\n" if indent else ""))
 
 
 def check_writable(path: Path, what: str = "output") -> None:

@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Annotated
@@ -16,6 +15,7 @@ from rich.table import Table
 from . import options as o
 from .common import (
     FALCON_PARAMS,
+    RESULT_SCHEMA_VERSION,
     check_action_steps,
     check_writable,
     checkpoint_for,
@@ -24,6 +24,7 @@ from .common import (
     slug,
     solver_key,
     solver_steps,
+    write_json,
 )
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
@@ -113,6 +114,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     if json_path:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         record = {
+            "schema_version": RESULT_SCHEMA_VERSION,
             "env": env,
             "checkpoint": str(ckpt),
             "seeds": [opts.seed, opts.seed + opts.episodes - 1],
@@ -121,7 +123,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
             "runs": runs,
             **({"modes_plain_vs_falcon": compared} if compared else {}),
         }
-        json_path.write_text(json.dumps(record))
+        write_json(json_path, record)
         console.print(f"wrote {json_path}")
     return rows
 

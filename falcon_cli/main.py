@@ -24,6 +24,25 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_show_locals=False,
 )
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"falcon {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", is_eager=True, callback=_show_version, help="Print the version and exit."
+    ),
+) -> None:
+    """Falcon: fast visuomotor diffusion policies via partial denoising (ICML 2025), reference implementation."""
+
+
 app.command(name="eval", no_args_is_help=True)(eval_command)
 for command in (collect, expert, train, convert, version):
     app.command()(command)

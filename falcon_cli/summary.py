@@ -58,5 +58,6 @@ def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()
         "buffer_kb_max": max(e["buffer_bytes"] for e in episodes) / 1024,
         "peak_rss_mb": max(e["max_rss_mb"] for e in episodes),
         **({"p1": float(np.mean([e["p1"] for e in episodes]))} if "p1" in episodes[0] else {}),
+        **({"p2": float(np.mean([e["p2"] for e in episodes]))} if "p2" in episodes[0] else {}),
         **({"modes": mode_report([e.get("mode") for e in episodes], modes)} if modes else {}),
     }

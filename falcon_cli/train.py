@@ -22,7 +22,7 @@ from checkpoints.training import EMA, arch_of, lr_schedule, make_optimizer, mode
 
 from .dataset import read_episodes, window_indices
 from .options import MetaWorldTask
-from .registry import env_name, envs_help, get_task
+from .registry import cli_name, env_name, envs_help, get_task
 from .ui import console, progress_bar
 
 if TYPE_CHECKING:
@@ -285,6 +285,8 @@ def train(
     if abs_action and task.abs_from_data is None:
         raise typer.BadParameter(f"--abs-action is not available for {env} (its env takes delta actions only)")
     data = data or Path(f"data/{env}.zarr")
+    if not data.exists():
+        raise typer.BadParameter(f"dataset not found: {data} (make it with `falcon collect {cli_name(env)}`)")
     out = out or Path(f"results/{env}_ckpt")
     if threads:
         torch.set_num_threads(threads)

@@ -13,7 +13,16 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from ..common import bundled_envs, check_writable, load_checked, parse_solvers, slug, solver_key
+from ..common import (
+    RESULT_SCHEMA_VERSION,
+    bundled_envs,
+    check_writable,
+    load_checked,
+    parse_solvers,
+    slug,
+    solver_key,
+    write_json,
+)
 from ..options import Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..ui import console, progress_bar
@@ -90,6 +99,7 @@ def run(
     for path in (out / "bench.json", md):
         check_writable(path)  # before hours of episodes, not after
     report = {
+        "schema_version": RESULT_SCHEMA_VERSION,
         "command": " ".join(
             ["falcon bench", *envs, f"--episodes {episodes}", f"--seed {seed}", f"--solvers {solvers}"]
             + ([f"--steps {steps}"] if steps else [])
@@ -126,7 +136,7 @@ def run(
             plot_env(plot, env, report["results"][env])
             report["plots"][env] = str(plot)
     report["ablations"] = [json.loads(p.read_text()) for p in sorted(out.glob("ablate_*.json"))]
-    (out / "bench.json").write_text(json.dumps(report, indent=1))
+    write_json(out / "bench.json", report, indent=1)
     if md.parent.resolve() == out.resolve():
         write_markdown(md, report)
     else:  # the report's plots go to a folder beside it: benchmarks/ for BENCHMARKS.md

@@ -5,11 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import zarr
 
 
 def append_episodes(path: str | Path, episodes: list[dict], keys: tuple[str, ...], attrs: dict | None = None) -> int:
     """Append episodes (dicts of per-step arrays under ``keys``) to the zarr at ``path``; return the total."""
+    import zarr  # imported when demos are written or read, not with the CLI
+
     root = zarr.open_group(str(path), mode="a", zarr_format=2)
     data = root.require_group("data")
     meta = root.require_group("meta")
@@ -47,6 +48,8 @@ def read_episodes(path: str | Path, keys: tuple[str, ...]) -> tuple[dict[str, np
     """Read ``data/<key>`` arrays, ``meta/episode_ends`` and the root attributes."""
     if not Path(path).exists():
         raise FileNotFoundError(f"dataset not found: {path} (make it with `falcon collect`)")
+    import zarr
+
     root = zarr.open_group(str(path), mode="r")
     return {k: root["data"][k][:] for k in keys}, root["meta"]["episode_ends"][:], dict(root.attrs)
 

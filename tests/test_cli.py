@@ -60,3 +60,14 @@ def test_blockpush_summaries_name_p1_and_p2():
     ]
     s = summarize(episodes, 16)
     assert s["p1"] == 1.0 and s["p2"] == 0.5 == s["success_rate"]
+
+
+def test_the_cli_imports_no_torch_until_a_command_runs():
+    """`falcon --help` stays fast (under a second here): torch, zarr and the simulators load when a command needs
+    them."""
+    import subprocess
+    import sys
+
+    code = "import sys, falcon_cli.main; print(sorted({'torch', 'zarr', 'robosuite', 'pymunk'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

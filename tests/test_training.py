@@ -10,7 +10,7 @@ import torch
 from checkpoints.policy import DiffusionPolicy, build_net
 from checkpoints.training import EMA, arch_of, lr_factor, make_optimizer, model_config
 from falcon_cli.dataset import window_indices
-from falcon_cli.train import SCHEDULER
+from falcon_cli.training_run import SCHEDULER
 from wrappers import make_alphas_cumprod
 
 B, T_O, T_P, D_O, D_A = 6, 2, 4, 3, 2

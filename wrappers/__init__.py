@@ -3,15 +3,43 @@
 Depends on torch, numpy and gymnasium only; knows nothing of envs or the CLI.
 """
 
-from .agent import FalconActionChunkWrapper
-from .buffer import LatentBuffer
-from .decision import DecisionRecord, DecisionTotals
-from .falcon import FalconConfig, chunk_distance, select_start, shift_latents, tweedie
-from .protocol import ChunkedDiffusionPolicy, FalconInputError, PolicySpec
-from .sampling import denoise, sample_chunk
-from .schedule import make_alphas_cumprod
-from .solvers import DDIMSolver, DDPMSolver, DPMSolverPP, Solver, make_solver
-from .warm_start import WarmStartConfig
+import importlib
+from typing import Any
+
+_LAZY = {  # name -> submodule, imported on first use (``import wrappers`` alone imports no torch)
+    "FalconActionChunkWrapper": "agent",
+    "LatentBuffer": "buffer",
+    "DecisionRecord": "decision",
+    "DecisionTotals": "decision",
+    "FalconConfig": "falcon",
+    "chunk_distance": "falcon",
+    "select_start": "falcon",
+    "shift_latents": "falcon",
+    "tweedie": "falcon",
+    "ChunkedDiffusionPolicy": "protocol",
+    "FalconInputError": "protocol",
+    "PolicySpec": "protocol",
+    "denoise": "sampling",
+    "sample_chunk": "sampling",
+    "make_alphas_cumprod": "schedule",
+    "DDIMSolver": "solvers",
+    "DDPMSolver": "solvers",
+    "DPMSolverPP": "solvers",
+    "Solver": "solvers",
+    "make_solver": "solvers",
+    "WarmStartConfig": "warm_start",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = [
     "ChunkedDiffusionPolicy",

@@ -5,11 +5,29 @@
 
 from __future__ import annotations
 
-from .base import Solver, SolverState
-from .ddim import DDIMSolver
-from .ddpm import DDPMSolver
-from .dpm_solver import DPMSolverPP
+import importlib
+from typing import Any
+
 from .registry import SOLVER_CHOICES, SOLVER_REGISTRY, SolverInfo, make_solver, scheduler_options, solver_info
+
+_LAZY = {  # imported on first use, so the names above are read without importing torch
+    "Solver": "base",
+    "SolverState": "base",
+    "DDIMSolver": "ddim",
+    "DDPMSolver": "ddpm",
+    "DPMSolverPP": "dpm_solver",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = [
     "DDIMSolver",

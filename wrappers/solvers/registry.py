@@ -6,16 +6,15 @@ up here, so a name means the same everywhere and adding a solver is one class fi
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import torch
+if TYPE_CHECKING:  # the names are read without torch (the CLI's --help); the classes load when a solver is made
+    import torch
 
-from .base import Solver
-from .ddim import DDIMSolver
-from .ddpm import DDPMSolver
-from .dpm_solver import DPMSolverPP
+    from .base import Solver
 
 _COMMON = {
     "timestep_spacing": "how the grid is laid over the train steps: leading | trailing | linspace",
@@ -32,7 +31,7 @@ class SolverInfo:
     Args:
         name: the canonical name (used in results, configs and checkpoints' recommended parameters).
         label: how reports print it.
-        cls: the ``Solver`` subclass.
+        cls_path: ``module:Class`` of the ``Solver`` subclass, imported when first used (``cls``).
         aliases: other names users may type (case-insensitive).
         default_steps: inference steps when none are given; None means every train step (DDPM's ancestral chain).
         options: the keyword options the class takes besides the schedule and steps, with what each does.
@@ -40,10 +39,20 @@ class SolverInfo:
 
     name: str
     label: str
-    cls: type[Solver]
+    cls_path: str
     aliases: tuple[str, ...]
     default_steps: int | None
     options: MappingProxyType
+
+    @property
+    def cls(self) -> type[Solver]:
+        """The ``Solver`` subclass (imported on first use).
+
+        >>> solver_info("ddim").cls.__name__
+        'DDIMSolver'
+        """
+        module, _, name = self.cls_path.partition(":")
+        return getattr(importlib.import_module(module), name)
 
     def steps(self, num_train_timesteps: int, num_inference_steps: int | None = None) -> int:
         """The step count a run uses: ``num_inference_steps`` or the default for a ``num_train_timesteps`` schedule.
@@ -57,17 +66,19 @@ class SolverInfo:
 
 
 def _info(name, label, cls, aliases, default_steps, extra) -> SolverInfo:
-    return SolverInfo(name, label, cls, aliases, default_steps, MappingProxyType({**_COMMON, **extra}))
+    return SolverInfo(
+        name, label, f"wrappers.solvers.{cls}", aliases, default_steps, MappingProxyType({**_COMMON, **extra})
+    )
 
 
 SOLVER_REGISTRY: dict[str, SolverInfo] = {
     s.name: s
     for s in (
-        _info("ddpm", "DDPM", DDPMSolver, (), None, {}),
+        _info("ddpm", "DDPM", "ddpm:DDPMSolver", (), None, {}),
         _info(
             "ddim",
             "DDIM",
-            DDIMSolver,
+            "ddim:DDIMSolver",
             (),
             16,
             {
@@ -78,7 +89,7 @@ SOLVER_REGISTRY: dict[str, SolverInfo] = {
         _info(
             "dpmsolver++",
             "DPM-Solver++",
-            DPMSolverPP,
+            "dpm_solver:DPMSolverPP",
             ("dpmsolver", "dpm", "dpm-solver++"),
             16,
             {

@@ -337,3 +337,38 @@ def test_every_gadget_global_is_refused(tmp_path, module, name, opcode):
     # the same inside the config's inner `pickles`, read by our unpickler directly
     with pytest.raises(CheckpointError, match="refused"):
         read_dp_checkpoint(_saved(tmp_path / "p.ckpt", {"cfg": {}, "state_dicts": {}, "pickles": {"x": body}}))
+
+
+# ------------------------------------------------------------------ Gymnasium vector envs: both autoreset modes
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_each_autoreset_mode_starts_the_new_episode_at_its_first_observation(mode):
+    from gymnasium.vector import AutoresetMode
+
+    policy = TinyPolicy(action_dim=1)
+    vec = gym.make_vec("Pendulum-v1", num_envs=2, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode})
+    agent = FalconActionChunkWrapper(policy, "ddim", 4, seed=0, autoreset_mode=vec.metadata["autoreset_mode"])
+    assert vec.metadata["autoreset_mode"] == AutoresetMode(mode)
+    obs, _ = vec.reset(seed=0)
+    fresh, checked = None, 0
+    for _ in range(215):
+        action = agent.act(obs)
+        if fresh is not None:  # the first action of the new episode, as a fresh agent given its first observation
+            first_obs, single = fresh
+            assert np.allclose(action[0], single.act(first_obs)), mode
+            fresh, checked = None, checked + 1
+        obs, _, terminated, truncated, _ = vec.step(action)
+        if terminated[0] or truncated[0]:
+            agent.reset(seed=[7], env_ids=[0])
+            single = FalconActionChunkWrapper(policy, "ddim", 4, seed=7)
+            if mode == "NextStep":  # the vector env ignores the next action and resets env 0 in that step
+                assert np.all(agent.act(obs)[0] == 0)
+                obs, *_ = vec.step(np.zeros((2, 1), dtype=np.float32))
+            fresh = (obs[0], single)
+    assert checked == 1
+
+
+def test_a_vector_reset_without_the_autoreset_mode_is_refused():
+    agent = FalconActionChunkWrapper(TinyPolicy(), "ddim", 2, seed=0)
+    agent.act(np.zeros((2, 3), dtype=np.float32))
+    with pytest.raises(FalconInputError, match="autoreset_mode=envs.metadata"):
+        agent.reset(env_ids=[1])

@@ -28,7 +28,7 @@ ARMS = {
 
 
 def _run(steps: int, n_envs: int = 1, **kw) -> FalconActionChunkWrapper:
-    agent = FalconActionChunkWrapper(TinyPolicy(), "ddpm", 20, seed=5, **kw)
+    agent = FalconActionChunkWrapper(TinyPolicy(), "ddpm", 20, seed=5, autoreset_mode="same_step", **kw)
     stream = np.random.default_rng(0).normal(size=(steps, n_envs, 3)).cumsum(0).astype(np.float32)
     for t, obs in enumerate(stream):
         if n_envs > 1 and t == 17:

@@ -243,7 +243,7 @@ def test_batch_equals_independent_agents():
     cfg = FalconConfig(epsilon=50.0, delta=0.3, k_min=2, buffer_size=20, shift=True)
     rng = np.random.default_rng(1)
     stream = rng.normal(size=(30, 3, 3)).cumsum(0)
-    batch = FalconActionChunkWrapper(policy, "ddpm", 20, falcon=cfg, seed=5)
+    batch = FalconActionChunkWrapper(policy, "ddpm", 20, falcon=cfg, seed=5, autoreset_mode="same_step")
     singles = [FalconActionChunkWrapper(policy, "ddpm", 20, falcon=cfg, seed=5 + i) for i in range(3)]
     for t, obs in enumerate(stream):
         if t == 17:  # reset env 1 alone, as a vector env does on termination

@@ -22,6 +22,24 @@ from .warm_start import WarmStartConfig, noised, shifted_chunk
 _FALCON_SEED_SALT = 0x5DEECE66D
 
 
+_AUTORESET = {"nextstep": "next_step", "samestep": "same_step", "disabled": "disabled"}
+
+
+def _autoreset_mode(mode: Any) -> str | None:
+    """``"next_step"``, ``"same_step"`` or ``"disabled"`` from a ``gymnasium.vector.AutoresetMode`` or a string.
+
+    >>> from gymnasium.vector import AutoresetMode
+    >>> _autoreset_mode(AutoresetMode.NEXT_STEP), _autoreset_mode("same_step"), _autoreset_mode(None)
+    ('next_step', 'same_step', None)
+    """
+    if mode is None:
+        return None
+    key = str(getattr(mode, "value", mode)).replace("_", "").replace("-", "").lower()
+    if key not in _AUTORESET:
+        raise FalconInputError(f"autoreset_mode must be NEXT_STEP, SAME_STEP or DISABLED, got {mode!r}")
+    return _AUTORESET[key]
+
+
 def _generator(seed: int | None) -> torch.Generator:
     g = torch.Generator()
     if seed is None:
@@ -46,6 +64,7 @@ class _EnvState:
     fresh: bool = True
     warm: torch.Tensor | None = None  # warm-start baseline: the previous clean chunk or chain latent
     warm_step: int = 0
+    skip_next: bool = False  # NEXT_STEP autoreset: the next observation is the old episode's last, its action ignored
 
 
 class FalconActionChunkWrapper:
@@ -57,6 +76,11 @@ class FalconActionChunkWrapper:
     [N, D_o] from a vector env (separate state per env, one batched network call per solver step for
     the envs that decide together). Falcon off, or ``delta=1``, samples exactly as the plain solver.
     ``action_steps`` overrides the policy's T_a (execute fewer actions per chunk: more closed-loop).
+    In a vector env, ``reset(env_ids=...)`` resets the envs whose episode ended; it needs ``autoreset_mode``
+    (``envs.metadata["autoreset_mode"]``): with ``NEXT_STEP`` (Gymnasium's default) the next observation of those
+    envs is still the old episode's last and the vector env ignores their next action, so the agent returns zeros
+    for them once and starts the new episode at the observation after; with ``SAME_STEP`` (or ``DISABLED`` and
+    your own ``envs.reset(options={"reset_mask": ...})``) the next observation already starts it.
 
     Each env decision is recorded as a ``DecisionRecord`` (one schema on every path; see ``wrappers.decision``).
     The agent keeps the last ``stats_window`` of them (None: every one, an opt-in full log) as
@@ -90,8 +114,10 @@ class FalconActionChunkWrapper:
         warm_start: WarmStartConfig | None = None,
         action_steps: int | None = None,
         stats_window: int | None = 1000,
+        autoreset_mode: Any = None,
     ) -> None:
         self.policy = policy
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.spec = PolicySpec.of(policy, action_steps)
         if isinstance(solver, Solver):
             self.solver = solver
@@ -157,9 +183,17 @@ class FalconActionChunkWrapper:
         ids = list(range(self.num_envs)) if env_ids is None else [int(i) for i in env_ids]
         if any(not 0 <= i < self.num_envs for i in ids):
             raise FalconInputError(f"env_ids must lie in [0, {self.num_envs}), got {ids}")
+        if env_ids is not None and self.autoreset_mode is None:
+            raise FalconInputError(
+                "reset(env_ids=...) inside a vector env needs to know how it autoresets: "
+                "FalconActionChunkWrapper(..., autoreset_mode=envs.metadata['autoreset_mode'])"
+            )
         seeds = self._expand_seeds(seed, len(ids))
         for i, s in zip(ids, seeds, strict=True):
             self._envs[i] = self._new_env(s, self._envs[i] if s is None else None)
+            # NEXT_STEP: the vector env hands back the old episode's last observation once more and ignores the
+            # action of that step (it resets the env then); the new episode starts at the observation after it
+            self._envs[i].skip_next = env_ids is not None and self.autoreset_mode == "next_step"
 
     def _expand_seeds(self, seed: int | Sequence[int] | None, n: int) -> list[int | None]:
         if seed is None:
@@ -230,11 +264,16 @@ class FalconActionChunkWrapper:
             )
         with torch.inference_mode():
             self._push_obs(torch.from_numpy(arr))
-            deciding = [i for i, e in enumerate(self._envs) if e.queue_pos >= self.spec.action_steps]
+            deciding = [
+                i for i, e in enumerate(self._envs) if e.queue_pos >= self.spec.action_steps and not e.skip_next
+            ]
             if deciding:
                 self._decide(deciding)
-            out = np.empty((arr.shape[0], self.spec.action_dim), dtype=np.float32)
+            out = np.zeros((arr.shape[0], self.spec.action_dim), dtype=np.float32)
             for i, e in enumerate(self._envs):
+                if e.skip_next:  # the vector env ignores this action (it resets the env in this step)
+                    e.skip_next = False
+                    continue
                 out[i] = e.queue[e.queue_pos]
                 e.queue_pos += 1
                 e.t += 1
@@ -261,7 +300,7 @@ class FalconActionChunkWrapper:
         norm = norm.to(torch.float32)
         self._hist = torch.cat([self._hist[:, 1:], norm[:, None]], dim=1)
         for i, e in enumerate(self._envs):
-            if e.fresh:
+            if e.fresh and not e.skip_next:  # a skipped observation belongs to the old episode
                 self._hist[i] = norm[i]
                 e.fresh = False
 

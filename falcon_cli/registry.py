@@ -9,7 +9,15 @@ from __future__ import annotations
 
 import typer
 
-from envs import METAWORLD_PREFIX, TaskSpec, task_spec, task_specs
+import envs as _envs
+
+if not hasattr(_envs, "task_specs"):  # another `envs` (PyPI's, or a folder of the user's) shadows ours
+    raise ImportError(
+        f"'import envs' found {getattr(_envs, '__file__', None) or _envs!r}, not Falcon's envs package: "
+        "uninstall the other one (pip uninstall envs) or run from a folder that does not hold an envs/ of its own"
+    )
+
+from envs import METAWORLD_PREFIX, TaskSpec, task_spec, task_specs  # noqa: E402
 from envs.metaworld import BENCHMARK_TASKS as METAWORLD_TASKS
 
 TEST_SEED_START = 100_000  # reported once (Diffusion Policy's test seeds)

@@ -1,5 +1,7 @@
 """The CLI skeleton: help, version, and the eval group."""
 
+from pathlib import Path
+
 import torch
 from typer.testing import CliRunner
 
@@ -71,3 +73,17 @@ def test_the_cli_imports_no_torch_until_a_command_runs():
     code = "import sys, falcon_cli.main; print(sorted({'torch', 'zarr', 'robosuite', 'pymunk'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_shadowing_envs_package_is_named(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "envs").mkdir()
+    (tmp_path / "envs" / "__init__.py").write_text("")  # as PyPI's `envs` or a user's own folder would
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root)])}  # the other envs first
+    code = "import falcon_cli.main"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert run.returncode != 0 and "not Falcon's envs package" in run.stderr and str(tmp_path) in run.stderr

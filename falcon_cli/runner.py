@@ -115,6 +115,7 @@ def move_aside(log: Path) -> Path | None:
 
 
 _CACHE: dict = {}
+_REPORTED: set[tuple[str, int]] = set()
 
 
 def _load(ckpt: str):
@@ -229,9 +230,10 @@ def run_arm(
     key = run_key(env_name, ckpt, spec)
     if log is not None and resume and log.exists():
         done, bad = read_log(log, key, seeds)
-        if bad:
+        if bad and (str(log), bad) not in _REPORTED:  # once per log, not once per arm that reads it
             from .ui import console
 
+            _REPORTED.add((str(log), bad))
             console.print(f"{log}: skipped {bad} unreadable line(s) (cut by an interruption, or not an episode record)")
     todo = [s for s in seeds if s not in done]
     threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))

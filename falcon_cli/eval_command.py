@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Annotated
@@ -16,16 +15,20 @@ from rich.table import Table
 from . import options as o
 from .common import (
     FALCON_PARAMS,
+    RESULT_SCHEMA_VERSION,
     check_action_steps,
+    check_writable,
     checkpoint_for,
     falcon_params,
     load_checked,
+    slug,
     solver_key,
     solver_steps,
+    write_json,
 )
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
-from .runner import PROTOCOLS, RunSpec, run_arm
+from .runner import PROTOCOLS, RunSpec, move_aside, run_arm
 from .summary import summarize
 from .ui import console, progress_bar
 
@@ -85,10 +88,13 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
         arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
     seeds = list(range(opts.seed, opts.seed + opts.episodes))
     json_path = opts.json_path
-    log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{env}.episodes.jsonl")
-    log.parent.mkdir(parents=True, exist_ok=True)
-    if not opts.resume and log.exists():
-        log.unlink()
+    log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{slug(env)}.episodes.jsonl")
+    for path in (log, *([json_path] if json_path else [])):
+        check_writable(path)  # before the run, not after it
+    if opts.video:
+        check_writable(opts.video / "probe", what="video folder")
+    if not opts.resume and (moved := move_aside(log)):
+        console.print(f"moved the earlier episode log {log} to {moved} (--resume continues a log instead)")
     rows, runs = [], []
     video = str(opts.video) if opts.video else None
     with progress_bar() as progress:
@@ -108,6 +114,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     if json_path:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         record = {
+            "schema_version": RESULT_SCHEMA_VERSION,
             "env": env,
             "checkpoint": str(ckpt),
             "seeds": [opts.seed, opts.seed + opts.episodes - 1],
@@ -116,7 +123,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
             "runs": runs,
             **({"modes_plain_vs_falcon": compared} if compared else {}),
         }
-        json_path.write_text(json.dumps(record))
+        write_json(json_path, record)
         console.print(f"wrote {json_path}")
     return rows
 

@@ -216,7 +216,10 @@ def read_dp_checkpoint(path: str | Path) -> dict:
         for k, v in dict(payload.get("pickles") or {}).items():
             if not isinstance(v, bytes):
                 raise CheckpointError(f"{path}: pickles[{k!r}] should hold pickled bytes, got {type(v).__name__}")
-            pickles[k] = RestrictedUnpickler(io.BytesIO(v)).load()
+            try:
+                pickles[k] = RestrictedUnpickler(io.BytesIO(v)).load()
+            except (pickle.UnpicklingError, EOFError, ValueError, TypeError, RecursionError) as e:
+                raise CheckpointError(f"{path}: pickles[{k!r}]: {e}") from e
         cfg = to_plain(payload["cfg"])
     except CheckpointError:
         raise

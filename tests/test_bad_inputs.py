@@ -29,7 +29,7 @@ def _fails(args: list[str]) -> str:
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 2, result.output + repr(result.exception)
     assert "Traceback" not in result.output
-    return result.output
+    return " ".join(result.output.replace("│", " ").split())  # the message as one line, out of Rich's error box
 
 
 # ------------------------------------------------------------------ API: what users pass, what policies return

@@ -179,7 +179,9 @@ GOLDEN_CFG = {
 
 @pytest.mark.parametrize("name", list(GOLDEN))
 def test_selection_gives_the_same_starts_as_before(name):
-    agent = FalconActionChunkWrapper(TinyPolicy(), "ddpm", 20, falcon=GOLDEN_CFG[name], seed=5)
+    agent = FalconActionChunkWrapper(
+        TinyPolicy(), "ddpm", 20, falcon=GOLDEN_CFG[name], seed=5, autoreset_mode="same_step"
+    )
     stream = np.random.default_rng(3).normal(size=(40, 3, 3)).cumsum(0)
     for t, obs in enumerate(stream):
         if t == 17:

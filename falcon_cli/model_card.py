@@ -174,7 +174,8 @@ def tasks_table(family: str, scores_by_env: dict[str, dict], papers: dict[str, f
     commands = set()
     for env in envs:
         scores = scores_by_env[env]
-        commands.add((scores["date"], scores["machine"], scores["command"]))
+        task = env.split("/", 1)[1]
+        commands.add((scores["date"], scores["machine"], scores["command"].replace(task, "T")))  # one line for all
         plain = [r["summary"] for r in scores["rows"] if r["falcon"] is None]
         falcon = [r["summary"] for r in scores["rows"] if r["falcon"] is not None]
         if len(plain) != 1 or len(falcon) != 1:

@@ -150,13 +150,14 @@ def test_outputs_are_checked_before_the_run(tmp_path):
 
 
 # ------------------------------------------------------------------ hostile checkpoint files (generated here)
-def _torch_zip(path, data_pkl: bytes):
-    """A torch zip archive whose data.pkl is ``data_pkl`` (the rest of the layout from a real torch.save)."""
+def _torch_zip(path, data_pkl: bytes, like: object = None):
+    """A torch zip archive whose data.pkl is ``data_pkl``, the rest of its layout (and records) from a real
+    ``torch.save`` of ``like``."""
     import io
     import zipfile
 
     buf = io.BytesIO()
-    torch.save({"cfg": {}, "state_dicts": {}}, buf)
+    torch.save({"cfg": {}, "state_dicts": {}} if like is None else like, buf)
     src = zipfile.ZipFile(io.BytesIO(buf.getvalue()))
     with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
         for name in src.namelist():
@@ -184,6 +185,11 @@ def _payloads(tmp):
     with zipfile.ZipFile(tmp / "bomb.ckpt", "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("archive/data.pkl", b"\0" * (8 << 20))
     huge_storage = b"\x80\x02ctorch\nFloatStorage\n\x8a\x05\x00\xe8vH\x17\x85R."  # FloatStorage(10**11)
+    small, like = io.BytesIO(), {"cfg": {}, "state_dicts": {"m": {"x": torch.zeros(4)}}}
+    torch.save(like, small)
+    pkl = zipfile.ZipFile(io.BytesIO(small.getvalue())).read("archive/data.pkl")
+    at = pkl.find(b"K\x04", pkl.find(b"cpu"))  # the storage's element count, 4
+    claims_more = pkl[:at] + b"J" + (10**8).to_bytes(4, "little") + pkl[at + 2 :]  # ... now 10^8
     dill_type = b"cdill._dill\n_load_type\nX\x04\x00\x00\x00type\x85R"
     return {
         "legacy torch format with a zip appended": (tmp / "legacy.ckpt", "no zip signature"),
@@ -203,6 +209,10 @@ def _payloads(tmp):
         ),
         "self-sharing config": (_saved(tmp / "n.ckpt", {"cfg": shared, "state_dicts": {}}), "more than 1000000"),
         "EXT opcode": (_torch_zip(tmp / "e.ckpt", b"\x80\x02\x82\x01."), "extension code"),
+        "storage larger than its record": (
+            _torch_zip(tmp / "c.ckpt", claims_more, like),
+            "does not match expected size",
+        ),
         "not a workspace": (_saved(tmp / "w.ckpt", [1, 2, 3]), "no cfg / state_dicts"),
     }
 

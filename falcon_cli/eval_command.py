@@ -93,6 +93,10 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
         check_writable(path)  # before the run, not after it
     if opts.video:
         check_writable(opts.video / "probe", what="video folder")
+        try:
+            import imageio  # noqa: F401  (written by the workers; checked here, before any episode)
+        except ImportError:
+            raise typer.BadParameter('--video needs imageio: pip install ".[video]"') from None
     if not opts.resume and (moved := move_aside(log)):
         console.print(f"moved the earlier episode log {log} to {moved} (--resume continues a log instead)")
     rows, runs = [], []

@@ -1,0 +1,30 @@
+"""A quiet install: the wheel builds without warnings and ships the license notices and the bundled checkpoints."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_wheel_builds_quietly_with_licenses_and_checkpoints(tmp_path):
+    run = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-w", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "warning" not in (run.stdout + run.stderr).lower(), (run.stdout + run.stderr)[-3000:]
+    (wheel,) = tmp_path.glob("*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    assert any(n.endswith("licenses/LICENSE") for n in names)
+    bundled = [p.relative_to(ROOT).as_posix() for p in (ROOT / "checkpoints").rglob("model.safetensors")]
+    assert bundled and all(b in names for b in bundled) and "checkpoints/config_schema.py" in names
+    assert not any(n.startswith("tests/") for n in names)
+    license_text = (ROOT / "LICENSE").read_text()
+    assert "Columbia Artificial Intelligence and Robotics Lab" in license_text  # Diffusion Policy's MIT notice
+    assert (ROOT / "CITATION.cff").read_text().startswith("cff-version:")

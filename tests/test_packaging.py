@@ -11,8 +11,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_wheel_builds_quietly_with_licenses_and_checkpoints(tmp_path):
+    import shutil
+
+    src = tmp_path / "src"  # a copy, so the build leaves nothing in the working tree
+    skip = shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "data", "results", "logs", "__pycache__")
+    shutil.copytree(ROOT, src, ignore=skip)
     run = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-w", str(tmp_path)],
+        [sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "--no-build-isolation", "-w", str(tmp_path)],
         capture_output=True,
         text=True,
         cwd=tmp_path,

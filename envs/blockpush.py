@@ -1,6 +1,6 @@
 """BlockPush (multimodal): a cylindrical effector pushes two blocks into two targets, in 2D with pymunk.
 
-Re-created from the original PyBullet task (shared/ENV_FACTS.md section 2) in its units (metres): workspace
+Re-created from the original PyBullet task (docs/envs.md section 2) in its units (metres): workspace
 x in [0.15, 0.70], y in [-0.5, 0.5]; 4 cm cubes; 12 cm target squares; 5 cm tolerance; 10 Hz control; 2-dim
 delta-xy actions added to the effector target (absolute as an option); the same 16-dim observation; reward 0.49
 for each first (block, target) entry and 0.51 when both blocks sit in different targets (done); 350 steps.

@@ -1,4 +1,4 @@
-"""BlockPush's scripted oracle (the original's MultimodalOrientedPushOracle, ENV_FACTS 2.7).
+"""BlockPush's scripted oracle (the original's MultimodalOrientedPushOracle, docs/envs.md 2.7).
 
 It draws one of the four orders (which block first, into which target) from the env's RandomState right after
 reset, pushes that block along the block->target line (re-orienting it first when its face is off by > 0.2 rad),

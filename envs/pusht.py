@@ -1,4 +1,4 @@
-"""PushT re-created with current pymunk (7.x), faithful to Diffusion Policy's env (see shared/ENV_FACTS.md section 1).
+"""PushT re-created with current pymunk (7.x), faithful to Diffusion Policy's env (see docs/envs.md section 1).
 
 A kinematic disc agent pushes a T-shaped block onto a fixed goal pose. 10 Hz control, 10 PD substeps at
 100 Hz, zero space damping (the block is quasi-static), shapely coverage, reward ``clip(coverage / 0.95, 0, 1)``,
@@ -89,7 +89,7 @@ class PushTSim:
         self.agent = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.agent.position = (256, 400)
         self.space.add(self.agent, pymunk.Circle(self.agent, AGENT_RADIUS))
-        moment = 2 * pymunk.moment_for_poly(1, BAR)  # the original counts the bar twice (ENV_FACTS 1.1)
+        moment = 2 * pymunk.moment_for_poly(1, BAR)  # the original counts the bar twice (docs/envs.md 1.1)
         self.block = pymunk.Body(1, moment)
         shapes = [pymunk.Poly(self.block, BAR), pymunk.Poly(self.block, STEM)]
         self.block.center_of_gravity = (0, 45)  # unweighted mean of the two centroids, as in the original
@@ -198,7 +198,7 @@ class PushTEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None or self._reset_rng is None:
-            # Diffusion Policy's draw: RandomState(seed), in this order (ENV_FACTS 1.4)
+            # Diffusion Policy's draw: RandomState(seed), in this order (docs/envs.md 1.4)
             self._reset_rng = np.random.RandomState(seed if seed is not None else self.np_random.integers(2**31))
         rs = self._reset_rng
         state = np.array(

@@ -4,7 +4,7 @@ Each plan scores ~70 contact points fixed on the T's outline, each pushed along 
 lengths, by simulating the push exactly; the cost is the RMS distance of 10 T points to their goal places,
 plus a travel/push time penalty that shrinks near the goal (so small final corrections still pay). The agent
 then travels to the chosen start on a path around the T (a visibility graph), re-checks the push length from
-its true state, pushes, holds, and re-plans (ENV_FACTS 1.10).
+its true state, pushes, holds, and re-plans (docs/envs.md 1.10).
 """
 
 from __future__ import annotations

@@ -2,13 +2,13 @@
 
 Headless (no renderer, no cameras), Panda arms at 20 Hz under robosuite's default controller (OSC_POSE delta:
 7 numbers in [-1, 1] per arm, position, axis-angle, gripper). The observation is Diffusion Policy's robomimic
-low-dim vector (shared/ENV_FACTS.md section 3): the ``object`` state, then ``robot0_eef_pos``, ``robot0_eef_quat``
+low-dim vector (docs/envs.md section 3): the ``object`` state, then ``robot0_eef_pos``, ``robot0_eef_quat``
 (xyzw), ``robot0_gripper_qpos`` (and the robot1 triple for Transport). The object state is assembled from
 robosuite's named observables in the order of the robomimic datasets (per object: pos, quat, pose relative to
 the hand), which robosuite 1.5 no longer uses in its own ``object-state``. Reward: robosuite's sparse reward
 (1 on success); ``info["is_success"]``. Episodes are not ended on success unless ``terminate_on_success``.
 
-Seeding (ENV_FACTS section 4): ``reset(seed=s)`` seeds numpy's global RNG and hands one
+Seeding (docs/envs.md section 4): ``reset(seed=s)`` seeds numpy's global RNG and hands one
 ``np.random.default_rng(s)`` to robosuite's env, its placement initializer and every sub-sampler, so the
 same seed gives the same scene whatever ran before. robosuite is imported on construction, not with ``envs``.
 """

@@ -1,7 +1,7 @@
 """Phase-based scripted experts for RoboMimic Lift, Can and Square, from privileged robosuite state.
 
 Each expert picks a target pose for the grip site (position, pointing straight down, a yaw chosen per phase)
-and a gripper command, and turns it into an OSC_POSE delta action (shared/ENV_FACTS.md section 4): actions
+and a gripper command, and turns it into an OSC_POSE delta action (docs/envs.md section 4): actions
 are goal offsets from the current pose (1 = 0.05 m / 0.5 rad), so ``(target - pos) / 0.05`` puts the goal on
 the target; rotations are axis-angle in the world (= base) frame, applied on the left. The grip site's frame is
 used (its z axis approaches, its x axis is the fingers' closing direction), not ``robot0_eef_quat``. To keep

@@ -11,7 +11,7 @@ import torch
 
 @dataclass(frozen=True)
 class FalconConfig:
-    """Falcon's parameters (FALCON_SPEC.md).
+    """Falcon's parameters (docs/algorithm.md).
 
     - ``epsilon``: distance threshold for a buffered latent to become a candidate.
     - ``delta``: exploration rate, the chance of a fresh full chain from Gaussian noise.

@@ -38,3 +38,21 @@ def test_readme_falcon_commands_parse():
         args = shlex.split(line)[1:]
         result = runner.invoke(app, [*args, "--help"])
         assert result.exit_code == 0, f"{line}\n{result.output}"
+
+
+def test_nothing_a_user_clones_points_outside_the_repository():
+    """Docstrings, docs and the README cite `docs/algorithm.md` and `docs/envs.md`, never files a clone lacks."""
+    root = Path(__file__).parents[1]
+    files = [
+        p
+        for p in [*root.glob("*.md"), *root.glob("docs/*.md"), *root.glob("checkpoints/README.md")]
+        + [p for d in ("wrappers", "envs", "falcon_cli", "checkpoints", "scripts") for p in (root / d).rglob("*.py")]
+    ]
+    bad = [
+        f"{p.relative_to(root)}: {word}"
+        for p in files
+        for word in ("../shared", "shared/", "FALCON_SPEC", "ENV_FACTS")
+        if word in p.read_text()
+    ]
+    assert len(files) > 50 and not bad, bad
+    assert (root / "docs" / "algorithm.md").exists() and (root / "docs" / "envs.md").exists()

@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 CARD = Path(__file__).resolve().parents[1] / "checkpoints" / "README.md"
+README = CARD.parents[1] / "README.md"  # its results overview (``<!-- results:overview -->``) renders from the same
 SCORES = "scores.json"
 KEPT = (  # the summary measures a table (or a later reader) needs; the rest stays in the raw results
     "episodes",
@@ -204,6 +205,39 @@ def tasks_table(family: str, scores_by_env: dict[str, dict], papers: dict[str, f
     return lines
 
 
+def overview_table(scores_by_env: dict[str, dict], papers: dict[str, float]) -> list[str]:
+    """One row per bundled checkpoint: the base solver the paper reports for it (DDPM-100; MetaWorld DDIM-10),
+    plain vs the recommended Falcon arm, for the README's front page."""
+    head = ["env", "solver", "success plain", "success Falcon", "NFE speedup", "wall-clock speedup", "paper's speedup"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for env, scores in scores_by_env.items():
+        rows = scores["rows"]
+        solver, steps = ("ddim", 10) if env.startswith("metaworld/") else ("ddpm", 100)
+        plain = [r["summary"] for r in rows if (r["solver"], r["steps"]) == (solver, steps) and r["falcon"] is None]
+        falcon = [r["summary"] for r in rows if (r["solver"], r["steps"]) == (solver, steps) and r["falcon"]]
+        if not plain or not falcon:
+            continue
+        p, f = plain[0], falcon[0]
+        paper = papers.get(env)
+        cells = [
+            env,
+            f"{LABELS.get(solver, solver)}-{steps}",
+            f"{p['success_rate']:.0%}",
+            f"{f['success_rate']:.0%}",
+            f"{f['speedup']:.2f}x",
+            f"{p['latency_ms_mean'] / f['latency_ms_mean']:.2f}x",
+            f"{paper:.2f}x" if paper else "-",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def render_readme(readme: str, scores_by_env: dict[str, dict]) -> str:
+    """``readme`` with its ``<!-- results:overview -->`` block rendered from the committed summaries."""
+    body = "\n".join(overview_table(scores_by_env, _papers(scores_by_env))) + "\n"
+    return _block("results", "overview").sub(lambda m: m.group(1) + body + m.group(3), readme)
+
+
 def _block(kind: str, env: str) -> re.Pattern:
     return re.compile(rf"(<!-- {kind}:{re.escape(env)} -->\n)(.*?)(<!-- /{kind}:{re.escape(env)} -->)", re.S)
 
@@ -274,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("env")
     s.add_argument("results", nargs="+", type=Path)
     s.add_argument("--command", required=True, help="the command that produced the results")
-    r = sub.add_parser("render", help="write the score tables into checkpoints/README.md")
+    r = sub.add_parser("render", help="write the score tables into checkpoints/README.md (and README's overview)")
     r.add_argument("--check", action="store_true", help="only check that the card is up to date (exit 1 if not)")
     args = parser.parse_args(argv)
     if args.cmd == "summarize":
@@ -291,10 +325,14 @@ def main(argv: list[str] | None = None) -> int:
     new, missing = render_card(card, scores)
     for env in missing:
         print(f"{env}: no <!-- scores:{env} --> block in {CARD.name}; its table stays as written", file=sys.stderr)
+    readme = README.read_text()
+    new_readme = render_readme(readme, scores)
     if args.check:
-        print("model card up to date" if new == card else "model card out of date: run render")
-        return 0 if new == card else 1
+        ok = new == card and new_readme == readme
+        print("model card up to date" if ok else "model card or README overview out of date: run render")
+        return 0 if ok else 1
     CARD.write_text(new)
+    README.write_text(new_readme)
     print(f"rendered {len(scores) - len(missing)} score table(s) into {CARD}")
     return 0
 

@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import json
 
-from falcon_cli.model_card import CARD, committed_scores, render, render_card, summarize, table, tasks_table
+from falcon_cli.model_card import (
+    CARD,
+    README,
+    committed_scores,
+    render,
+    render_card,
+    render_readme,
+    summarize,
+    table,
+    tasks_table,
+)
 
 
 def _result(env: str, solver: str, success: float, nfe: float, latency: float) -> dict:
@@ -63,6 +73,8 @@ def test_the_committed_card_is_rendered_from_the_committed_summaries():
     card = CARD.read_text()
     new, _ = render_card(card, scores)
     assert new == card
+    readme = README.read_text()
+    assert "<!-- results:overview -->" in readme and render_readme(readme, scores) == readme
     for env, s in scores.items():
         assert s["env"] == env and s["rows"] and json.dumps(s)  # well-formed
 

@@ -26,11 +26,12 @@ def test_readme_falcon_commands_parse():
 
     from falcon_cli.main import app
 
-    text = (Path(__file__).parents[1] / "README.md").read_text()
+    root = Path(__file__).parents[1]
+    text = "\n".join(p.read_text() for p in [root / "README.md", *sorted((root / "docs").glob("*.md"))])
     lines = [
         line.split(" #")[0]
         for block in re.findall(r"```bash\n(.*?)```", text, flags=re.S)
-        for line in block.splitlines()
+        for line in block.replace("bash scripts/setup.sh && ", "").splitlines()
         if line.startswith(".venv/bin/falcon ")
     ]
     assert len(lines) >= 15

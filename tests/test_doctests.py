@@ -14,6 +14,7 @@ MODULES = [
     "envs.blockpush",
     "envs.pusht",
     "envs.metaworld",
+    "wrappers._lazy",
     "wrappers.solvers.registry",
     "wrappers.decision",
     "checkpoints.dp_loader",

@@ -3,8 +3,7 @@
 Depends on torch, numpy and gymnasium only; knows nothing of envs or the CLI.
 """
 
-import importlib
-from typing import Any
+from ._lazy import lazy_attributes
 
 _LAZY = {  # name -> submodule, imported on first use (``import wrappers`` alone imports no torch)
     "FalconActionChunkWrapper": "agent",
@@ -31,16 +30,6 @@ _LAZY = {  # name -> submodule, imported on first use (``import wrappers`` alone
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
-
-
 __all__ = [
     "ChunkedDiffusionPolicy",
     "DDIMSolver",
@@ -64,3 +53,5 @@ __all__ = [
     "shift_latents",
     "tweedie",
 ]
+
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, __all__)

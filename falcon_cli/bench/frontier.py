@@ -16,14 +16,13 @@ from __future__ import annotations
 import datetime
 import json
 import os
-import shlex
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from ..common import bundled_envs, check_writable, falcon_params, load_checked, slug
+from ..common import falcon_params, load_checked, slug
 from ..options import Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
@@ -31,6 +30,7 @@ from ..summary import summarize
 from ..ui import console, progress_bar
 from .arms import SMOKE_EPISODES, SMOKE_HORIZON, smoke_extra
 from .report import machine_description
+from .run import summary_options, summary_outputs
 
 PLAIN_STEPS = {"ddim": (1, 2, 3, 4, 6, 8, 12, 16), "dpmsolver++": (1, 2, 3, 4, 6, 8, 12, 16), "ddpm": (10, 25, 50, 100)}
 FALCON_BASES = (("ddpm", 100), ("ddim", 16), ("dpmsolver++", 16))
@@ -220,25 +220,14 @@ def frontier(
     from .plots import plot_frontier
     from .report import frontier_markdown, upsert_block
 
-    envs = envs or bundled_envs()
-    for env in envs:
-        get_task(env)
+    envs, summaries, md = summary_outputs(envs, out, summaries, md, smoke)
     if smoke:
         episodes, confirm, workers, threads = SMOKE_EPISODES, SMOKE_EPISODES + 1, 1, threads or 1
-        summaries = out if summaries == Path("benchmarks") else summaries
-    md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
-    out.mkdir(parents=True, exist_ok=True)
-    summaries.mkdir(parents=True, exist_ok=True)
-    for path in (md, summaries / "probe.json", out / "probe.jsonl"):
-        check_writable(path)  # before the episodes, not after
     extra = smoke_extra(SMOKE_HORIZON if smoke else None, protocol)
     command = " ".join(
         ["falcon bench frontier", *envs, f"--episodes {episodes}", f"--confirm {confirm}", f"--seed {seed}"]
         + ([f"--protocol {protocol}"] if protocol != "success" else [])
-        + [f"--out {shlex.quote(str(out))}", f"--summaries {shlex.quote(str(summaries))}"]
-        + [f"--md {shlex.quote(str(md))}", f"--workers {workers}"]
-        + ([f"--threads {threads}"] if threads else [])
-        + (["--smoke"] if smoke else [])
+        + summary_options(out, summaries, md, workers, threads, smoke)
     )
     for env in envs:
         ckpt = bundled(env)

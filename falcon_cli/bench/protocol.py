@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import datetime
 import json
-import shlex
 from pathlib import Path
 from typing import Annotated
 
 import numpy as np
 import typer
 
-from ..common import bundled_envs, check_writable, falcon_params, load_checked, slug, solver_steps
+from ..common import falcon_params, load_checked, slug, solver_steps
 from ..options import Seed, SolverName, Steps, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..runner import RunSpec, run_arm
@@ -27,6 +26,7 @@ from ..summary import summarize
 from ..ui import console, progress_bar
 from .arms import SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, smoke_extra
 from .report import machine_description
+from .run import summary_options, summary_outputs
 
 KEPT = ("success_rate", "success_ci95", "nfe_mean", "nfe_std", "speedup", "nfe_per_step", "reuse_rate", "decisions")
 
@@ -88,26 +88,15 @@ def protocol(
 
     from .report import protocol_markdown, upsert_block
 
-    envs = envs or bundled_envs()
-    for env in envs:
-        get_task(env)
+    envs, summaries, md = summary_outputs(envs, out, summaries, md, smoke)
     if smoke:
         episodes, workers, threads = SMOKE_EPISODES, 1, threads or 1
-        summaries = out if summaries == Path("benchmarks") else summaries
-    md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
-    out.mkdir(parents=True, exist_ok=True)
-    summaries.mkdir(parents=True, exist_ok=True)
-    for path in (md, summaries / "probe.json", out / "probe.jsonl"):
-        check_writable(path)  # before the episodes, not after
     seeds = list(range(seed, seed + episodes))
     command = " ".join(
         ["falcon bench protocol", *envs, f"--solver {solver}"]
         + ([f"--steps {steps}"] if steps else [])
         + [f"--episodes {episodes}", f"--seed {seed}"]
-        + [f"--out {shlex.quote(str(out))}", f"--summaries {shlex.quote(str(summaries))}"]
-        + [f"--md {shlex.quote(str(md))}", f"--workers {workers}"]
-        + ([f"--threads {threads}"] if threads else [])
-        + (["--smoke"] if smoke else [])
+        + summary_options(out, summaries, md, workers, threads, smoke)
     )
     for env in envs:
         task = get_task(env)

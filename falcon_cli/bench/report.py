@@ -21,11 +21,20 @@ def paper_figure(env: str, solver: str, steps: int) -> dict:
     return dict(get_task(env).paper_figure(solver, steps))
 
 
-def row_cells(name: str, s: dict, base: dict) -> list[str]:
+def success_cell(s: dict) -> str:
+    """A summary's success rate with its 95% CI, as every report prints it.
+
+    >>> success_cell({"success_rate": 0.9, "success_ci95": [0.79, 0.96]})
+    '90% (79%-96%)'
+    """
     lo, hi = s["success_ci95"]
+    return f"{s['success_rate']:.0%} ({lo:.0%}-{hi:.0%})"
+
+
+def row_cells(name: str, s: dict, base: dict) -> list[str]:
     return [
         name,
-        f"{s['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
+        success_cell(s),
         f"{s['mean_score']:.3f} ± {s['score_ci95']:.3f}",
         f"{s['nfe_denoise_mean']:.1f} / {s['nfe_score_mean']:.2f} / {s['nfe_mean']:.1f}",
         f"{s['speedup']:.2f}x",
@@ -195,9 +204,8 @@ def frontier_markdown(summary: dict, assets: str = "") -> list[str]:
     ]
     for r in summary["rows"]:
         s = r["summary"]
-        lo, hi = s["success_ci95"]
         lines.append(
-            f"| {r['label']} | {s['episodes']} | {s['success_rate']:.0%} ({lo:.0%}-{hi:.0%}) | {s['nfe_mean']:.1f} | "
+            f"| {r['label']} | {s['episodes']} | {success_cell(s)} | {s['nfe_mean']:.1f} | "
             f"{s['nfe_per_step']:.2f} | {s['policy_ms_per_step']:.1f} | {s['latency_ms_p50']:.0f} / "
             f"{s['latency_ms_p95']:.0f} | {s['reuse_rate']:.0%} | {r['verdict']['nfe']} | {r['verdict']['wall']} |"
         )
@@ -227,14 +235,13 @@ def protocol_markdown(summaries: list[dict]) -> list[str]:
     for s in summaries:
         ours, paper_p = s["rows"]["success"], s["rows"]["paper"]
         after = paper_p["after_success"]
-        lo, hi = ours["success_ci95"]
         gap = s["gap_explained"]
         n = s["seeds"][1] - s["seeds"][0] + 1
         lines.append(
             "| " + " | ".join([
                 s["env"],
                 f"{s['solver']}-{s['steps']} Falcon",
-                f"{ours['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
+                success_cell(ours),
                 f"{ours['speedup']:.2f}x ({ours['nfe_mean']:.1f} NFE)",
                 f"{paper_p['speedup']:.2f}x ({paper_p['nfe_mean']:.1f} NFE, {s['horizon']} steps)",
                 f"{s['paper_speedup']:.2f}x" if s["paper_speedup"] else "-",
@@ -264,9 +271,8 @@ def ablation_markdown(ablations: list[dict], assets: str = "") -> list[str]:
         base = a["rows"][0]["summary"]
         for r in a["rows"]:
             s = r["summary"]
-            lo, hi = s["success_ci95"]
             lines.append(
-                f"| {r['label']} | {s['success_rate']:.0%} ({lo:.0%}-{hi:.0%}) | {s['mean_score']:.3f} | "
+                f"| {r['label']} | {success_cell(s)} | {s['mean_score']:.3f} | "
                 f"{s['nfe_mean']:.1f} | {s['speedup']:.2f}x | {base['latency_ms_mean'] / s['latency_ms_mean']:.2f}x | "
                 f"{s.get('score_net_ms_mean', 0.0):.1f} |"
             )

@@ -53,6 +53,31 @@ def parse_steps(text: str, num_train_timesteps: int = 100) -> dict[str, int]:
     return steps
 
 
+def summary_outputs(envs: list[str] | None, out: Path, summaries: Path, md: Path | None, smoke: bool):
+    """The envs (checked; default: every bundled one), the summaries folder and the report of a command that
+    commits summaries beside ``BENCHMARKS.md`` (``frontier``, ``protocol``); a smoke run keeps all in ``out``.
+    Every output is checked before the first episode."""
+    envs = envs or bundled_envs()
+    for env in envs:
+        get_task(env)
+    if smoke and summaries == Path("benchmarks"):
+        summaries = out
+    md = md or (out / "BENCHMARKS.md" if smoke else Path("BENCHMARKS.md"))
+    for path in (md, summaries / "probe.json", out / "probe.jsonl"):
+        check_writable(path)
+    return envs, summaries, md
+
+
+def summary_options(out: Path, summaries: Path, md: Path, workers: int, threads: int | None, smoke: bool) -> list[str]:
+    """The output and parallelism options of such a command, as its recorded command line shows them."""
+    return (
+        [f"--out {shlex.quote(str(out))}", f"--summaries {shlex.quote(str(summaries))}"]
+        + [f"--md {shlex.quote(str(md))}", f"--workers {workers}"]
+        + ([f"--threads {threads}"] if threads else [])
+        + (["--smoke"] if smoke else [])
+    )
+
+
 def common_options(out: Path, workers: int, threads: int | None, smoke: bool) -> list[str]:
     """The output and parallelism options, as a recorded command line shows them."""
     return (

@@ -5,9 +5,7 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from .._lazy import lazy_attributes
 from .registry import SOLVER_CHOICES, SOLVER_REGISTRY, SolverInfo, make_solver, scheduler_options, solver_info
 
 _LAZY = {  # imported on first use, so the names above are read without importing torch
@@ -17,16 +15,6 @@ _LAZY = {  # imported on first use, so the names above are read without importin
     "DDPMSolver": "ddpm",
     "DPMSolverPP": "dpm_solver",
 }
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
 
 
 __all__ = [
@@ -42,3 +30,5 @@ __all__ = [
     "scheduler_options",
     "solver_info",
 ]
+
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, __all__)

@@ -16,7 +16,7 @@ from __future__ import annotations
 from gymnasium.envs.registration import register, registry
 
 from . import blockpush, metaworld, pusht, robomimic
-from .task_spec import TaskSpec
+from .task_spec import PolicyObservation, TaskSpec
 
 METAWORLD_PREFIX = "metaworld/"
 
@@ -53,4 +53,4 @@ for _spec in task_specs().values():
     _register(_spec)
 _register(metaworld.task_spec(metaworld.BENCHMARK_TASKS[0]))  # one id for every MetaWorld task (kwarg ``task``)
 
-__all__ = ["METAWORLD_PREFIX", "TaskSpec", "task_spec", "task_specs"]
+__all__ = ["METAWORLD_PREFIX", "PolicyObservation", "TaskSpec", "task_spec", "task_specs"]

@@ -30,6 +30,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .rendering import check_render_mode, headless_gl
 from .task_spec import TaskSpec
 
 CONTROL_HZ = 80  # metaworld: frame_skip 5 x 2.5 ms
@@ -73,7 +74,7 @@ class MetaWorldEnv(gym.Env):
         False
     """
 
-    metadata = {"render_modes": [], "render_fps": CONTROL_HZ}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
     def __init__(
         self,
@@ -82,12 +83,20 @@ class MetaWorldEnv(gym.Env):
         *,
         terminate_on_success: bool = True,
         max_steps: int = MAX_STEPS,
+        render_size: int = 256,
+        render_camera: str = "corner",
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"MetaWorld envs are headless here (state only, no renderer); got {render_mode=!r}")
+        check_render_mode(f"MetaWorld {task}", render_mode)
         if max_steps < 1:
             raise ValueError(f"max_steps must be positive, got {max_steps}")
-        self.render_mode = None
+        if render_size < 1:
+            raise ValueError(f"render_size must be positive, got {render_size}")
+        self.render_mode = render_mode
+        render = {}
+        if render_mode is not None:
+            headless_gl()
+            render = {"render_mode": render_mode, "camera_name": render_camera, "width": render_size}
+            render["height"] = render_size
         self.task = task
         self.terminate_on_success = terminate_on_success
         self.max_steps = max_steps
@@ -101,7 +110,7 @@ class MetaWorldEnv(gym.Env):
                     "listed by envs.metaworld.task_names()"
                 )
             # seed=0: MT1's 50 stored variations come from a fixed RNG and the global numpy RNG is left alone
-            self._mt1 = gym.make("Meta-World/MT1", env_name=task, seed=0, disable_env_checker=True)
+            self._mt1 = gym.make("Meta-World/MT1", env_name=task, seed=0, disable_env_checker=True, **render)
             self._mw = self._mt1.unwrapped
             self._mw.set_task(self._mt1.get_wrapper_attr("tasks")[0])  # MT1's settings: goal observable
             self._mw._freeze_rand_vec = False  # draw a fresh variation on each reset ...
@@ -144,6 +153,13 @@ class MetaWorldEnv(gym.Env):
         terminated = self.terminate_on_success and success
         truncated = not terminated and self._steps >= self.max_steps
         return self._raw.astype(np.float32), float(reward), terminated, truncated, {**info, "is_success": success}
+
+    def render(self) -> np.ndarray | None:
+        """The scene from ``render_camera`` (metaworld's ``corner`` by default) as [H, W, 3] uint8, with
+        ``render_mode="rgb_array"``; None otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        return np.ascontiguousarray(self._mw.render()[::-1])  # metaworld's corner cameras render upside down
 
     def close(self) -> None:
         if getattr(self, "_mt1", None) is not None:

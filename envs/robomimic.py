@@ -1,7 +1,8 @@
 """RoboMimic tasks (Lift, Can, Square, Transport, ToolHang) as Gymnasium envs over robosuite 1.5.2, state only.
 
-Headless (no renderer, no cameras), Panda arms at 20 Hz under robosuite's default controller (OSC_POSE delta:
-7 numbers in [-1, 1] per arm, position, axis-angle, gripper). The observation is Diffusion Policy's robomimic
+State observations (no cameras in them; ``render_mode="rgb_array"`` renders offscreen: ``envs.rendering``), Panda
+arms at 20 Hz under robosuite's default controller (OSC_POSE delta: 7 numbers in [-1, 1] per arm, position,
+axis-angle, gripper). The observation is Diffusion Policy's robomimic
 low-dim vector (docs/envs.md section 3): the ``object`` state, then ``robot0_eef_pos``, ``robot0_eef_quat``
 (xyzw), ``robot0_gripper_qpos`` (and the robot1 triple for Transport). The object state is assembled from
 robosuite's named observables in the order of the robomimic datasets (per object: pos, quat, pose relative to
@@ -26,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .rendering import check_render_mode, headless_gl
 from .task_spec import TaskSpec
 
 CONTROL_HZ = 20
@@ -128,12 +130,22 @@ class RoboMimicEnv(gym.Env):
         False
     """
 
-    metadata = {"render_modes": [], "render_fps": CONTROL_HZ}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
-    def __init__(self, task: str = "lift", terminate_on_success: bool = False, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        task: str = "lift",
+        terminate_on_success: bool = False,
+        render_mode: str | None = None,
+        render_size: int = 256,
+        render_camera: str = "agentview",
+    ) -> None:
+        check_render_mode(f"RoboMimic {task}", render_mode)
+        if render_size < 1:
+            raise ValueError(f"render_size must be positive, got {render_size}")
+        self.render_mode, self.render_size, self.render_camera = render_mode, render_size, render_camera
         if render_mode is not None:
-            raise ValueError(f"RoboMimic envs are headless (state only, no renderer); got render_mode={render_mode!r}")
-        self.render_mode = None
+            headless_gl()
         if task not in SUITE_TASKS:
             raise ValueError(f"unknown RoboMimic task {task!r}; choose from {sorted(SUITE_TASKS)}")
         self.task, self.task_spec = task, SUITE_TASKS[task]
@@ -148,7 +160,7 @@ class RoboMimicEnv(gym.Env):
                 self.task_spec.env_name,
                 **kwargs,
                 has_renderer=False,
-                has_offscreen_renderer=False,
+                has_offscreen_renderer=render_mode is not None,  # an offscreen GL context only when rendering
                 use_camera_obs=False,
                 use_object_obs=True,
                 reward_shaping=False,
@@ -159,6 +171,11 @@ class RoboMimicEnv(gym.Env):
                 hard_reset=False,
                 seed=0,  # construction draws (e.g. Lift's cube size) are the same in every instance
             )
+        if render_mode is not None:
+            sim = self._env.sim
+            cameras = [sim.model.camera_id2name(i) for i in range(sim.model.ncam)]
+            if render_camera not in cameras:
+                raise ValueError(f"{task} has no camera {render_camera!r}; its cameras: {cameras}")
         self._robots = ("robot0", "robot1") if self.task_spec.two_arm else ("robot0",)
         act_dim = int(self._env.action_dim)
         if act_dim != 7 * len(self._robots):
@@ -214,6 +231,15 @@ class RoboMimicEnv(gym.Env):
         success = bool(self._env._check_success())
         terminated = self.terminate_on_success and success
         return self.flat_obs(self._raw), float(reward), terminated, False, {"is_success": success}
+
+    def render(self) -> np.ndarray | None:
+        """The scene from ``render_camera`` (robosuite's ``agentview`` by default) as [H, W, 3] uint8, with
+        ``render_mode="rgb_array"``; None otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        size = self.render_size
+        img = self._env.sim.render(width=size, height=size, camera_name=self.render_camera)
+        return np.ascontiguousarray(img[::-1])  # MuJoCo's offscreen buffer is bottom-up
 
     def close(self) -> None:
         if getattr(self, "_env", None) is not None:

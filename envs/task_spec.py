@@ -3,7 +3,8 @@ demo layout and the paper's figures.
 
 Each env module declares the ``TaskSpec`` of its task(s) (``envs.pusht.TASK``, ``envs.robomimic.TASKS``, ...);
 ``envs`` registers the Gymnasium ids from them and the CLI looks them up (``envs.task_specs()``). Adding an env means
-one env module with its spec (and its expert). Nothing here imports a simulator.
+one env module with its spec (and its expert). Nothing here imports a simulator; ``TaskSpec.make_env`` makes the
+env with its observations as the task's policies take them (``PolicyObservation``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from functools import partial
 from types import MappingProxyType
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 
@@ -136,3 +138,58 @@ class TaskSpec:
         """
         fig = self.paper.get(solver, {})
         return fig if fig.get("steps") == steps else {}
+
+    def make_env(self, protocol: str = "success", **kwargs: Any) -> gym.Env:
+        """The task's env as ``falcon eval`` makes it, its observations already the policy's (``PolicyObservation``).
+
+        Args:
+            protocol: ``success`` (the episode ends at success, ``env_kwargs``) or ``paper`` (Diffusion Policy's
+                runner: ``paper_env_kwargs`` on top, the full horizon).
+            kwargs: more ``gymnasium.make`` keyword arguments (``render_mode``, ``abs_action``, ...).
+
+        >>> import envs
+        >>> env = envs.task_spec("pusht").make_env()
+        >>> obs, info = env.reset(seed=100000)
+        >>> obs.shape, env.observation_space.shape
+        ((20,), (20,))
+        """
+        if protocol not in ("success", "paper"):
+            raise ValueError(f"protocol must be 'success' or 'paper', got {protocol!r}")
+        paper = self.paper_env_kwargs if protocol == "paper" else {}
+        return PolicyObservation(gym.make(self.env_id, **{**self.env_kwargs, **paper, **kwargs}), self)
+
+
+class PolicyObservation(gym.ObservationWrapper):
+    """An env's observations as the task's policies take them (``TaskSpec.obs_from_env``): e.g. PushT's 40-dim
+    keypoint observation (keypoints, agent, visibility mask) becomes the 20 dims Diffusion Policy's keypoint policies
+    were trained on. Envs whose observation already is the policy's pass through unchanged.
+
+    Args:
+        env: an env of the task (``gymnasium.make(task.env_id, ...)``).
+        task: the task whose policies will act on the observations.
+
+    >>> import envs
+    >>> env = PolicyObservation(gym.make("falcon/PushT-v0", obs_type="keypoints"), envs.task_spec("pusht"))
+    >>> env.reset(seed=100000)[0].shape
+    (20,)
+    >>> PolicyObservation(gym.make("falcon/PushT-v0"), envs.task_spec("pusht"))
+    Traceback (most recent call last):
+    ...
+    ValueError: pusht policies take 20-dim observations (obs_type 'keypoints'); this env's (5,) observations give (5,)
+    """
+
+    def __init__(self, env: gym.Env, task: TaskSpec) -> None:
+        super().__init__(env)
+        shape = env.observation_space.shape
+        given = np.shape(task.obs_from_env(np.zeros(shape, np.float32))) if shape is not None else None
+        if given != (task.obs_dim,):
+            raise ValueError(
+                f"{task.name} policies take {task.obs_dim}-dim observations (obs_type {task.obs_type!r}); "
+                f"this env's {shape} observations give {given}"
+            )
+        self.task = task
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (task.obs_dim,), np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        """The policy observation of one env observation."""
+        return self.task.obs_from_env(observation)

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Annotated
@@ -28,7 +29,7 @@ from .common import (
 )
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
-from .runner import PROTOCOLS, RunSpec, move_aside, run_arm
+from .runner import PROTOCOLS, VIDEO_FORMATS, RunSpec, Video, move_aside, run_arm
 from .summary import summarize
 from .ui import console, progress_bar
 
@@ -59,6 +60,7 @@ class EvalOptions:
     json_path: Path | None = None
     resume: bool = False
     video: Path | None = None
+    video_format: str = "gif"
     workers: int = 2
     threads: int | None = None
 
@@ -93,14 +95,19 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
         check_writable(path)  # before the run, not after it
     if opts.video:
         check_writable(opts.video / "probe", what="video folder")
-        try:
-            import imageio  # noqa: F401  (written by the workers; checked here, before any episode)
-        except ImportError:
-            raise typer.BadParameter('--video needs imageio: pip install ".[video]"') from None
+        if opts.video_format not in VIDEO_FORMATS:
+            choices = ", ".join(VIDEO_FORMATS)
+            raise typer.BadParameter(f"--video-format must be one of {choices}, got {opts.video_format!r}")
+        fmt = opts.video_format
+        for module in ("imageio", *(("imageio_ffmpeg",) if fmt == "mp4" else ())):
+            try:  # written by the workers; checked here, before any episode
+                importlib.import_module(module)
+            except ImportError:
+                raise typer.BadParameter(f'--video {fmt} needs {module}: pip install ".[video]"') from None
     if not opts.resume and (moved := move_aside(log)):
         console.print(f"moved the earlier episode log {log} to {moved} (--resume continues a log instead)")
     rows, runs = [], []
-    video = str(opts.video) if opts.video else None
+    video = Video(str(opts.video), opts.video_format) if opts.video else None
     with progress_bar() as progress:
         for spec in arms:
             eps = run_arm(env, str(ckpt), spec, seeds, opts.workers, log, opts.resume, video, progress, opts.threads)
@@ -185,7 +192,12 @@ def eval_command(
     resume: Annotated[
         bool, typer.Option(help="Skip episodes already in the JSON-lines log and finish the run.")
     ] = False,
-    video: Annotated[Path | None, typer.Option(help="Write a GIF per episode to this folder.")] = None,
+    video: Annotated[
+        Path | None, typer.Option(help="Render every episode (headless) to a file in this folder (--video-format).")
+    ] = None,
+    video_format: Annotated[
+        str, typer.Option(callback=lambda v: v.lower(), help="gif, or mp4 (H.264 through imageio-ffmpeg).")
+    ] = "gif",
     workers: o.Workers = 2,
     threads: o.Threads = None,
 ) -> None:

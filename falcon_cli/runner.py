@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import time
 from dataclasses import dataclass, field
@@ -136,9 +137,42 @@ def _load(ckpt: str):
     return _CACHE[ckpt]
 
 
+VIDEO_FORMATS = ("gif", "mp4")
+
+
+@dataclass(frozen=True)
+class Video:
+    """Where ``--video`` writes one file per episode, and in which format (``gif``, or ``mp4`` through ffmpeg)."""
+
+    folder: str
+    format: str = "gif"
+
+    def path(self, env_name: str, label: str, seed: int) -> Path:
+        """``FOLDER/ENV_LABEL_SEED.FORMAT``, a flat name whatever the env or arm is called.
+
+        >>> Video("videos", "mp4").path("metaworld/hammer-v3", "ddim-10 + Falcon", 100000).as_posix()
+        'videos/metaworld-hammer-v3_ddim-10-falcon_100000.mp4'
+        """
+
+        def flat(text: str) -> str:
+            return re.sub(r"[^a-z0-9.]+", "-", text.lower()).strip("-")
+
+        return Path(self.folder) / f"{flat(env_name)}_{flat(label)}_{seed}.{self.format}"
+
+
+def save_video(frames: list, path: Path, fps: float) -> None:
+    """Write rendered frames [H, W, 3] as a looping GIF or an H.264 MP4 (``path``'s suffix) at ``fps``."""
+    import imageio.v2 as imageio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".mp4":
+        imageio.mimsave(path, frames, fps=fps, macro_block_size=1)  # the frame size as rendered (even sizes)
+    else:
+        imageio.mimsave(path, frames, duration=1000 / fps, loop=0)  # GIF frame duration in ms
+
+
 def run_episode(job: tuple) -> dict:
     """One episode (runs in a worker process): returns its record with per-decision stats."""
-    import gymnasium as gym
     import torch
 
     import envs  # noqa: F401  (registers the envs)
@@ -146,7 +180,7 @@ def run_episode(job: tuple) -> dict:
 
     from .registry import get_task
 
-    env_name, ckpt, spec_d, seed, threads, video_dir = job
+    env_name, ckpt, spec_d, seed, threads, video = job
     torch.set_num_threads(threads)
     spec = RunSpec(**spec_d)
     task = get_task(env_name)
@@ -157,20 +191,21 @@ def run_episode(job: tuple) -> dict:
         policy, spec.solver, spec.steps, falcon=falcon, seed=seed, warm_start=warm,
         action_steps=spec.extra.get("action_steps"), stats_window=None,  # the episode's every decision
     )  # fmt: skip
-    paper = spec.extra.get("protocol", "success") == "paper"
-    env_kwargs = {**task.env_kwargs, **(task.paper_env_kwargs if paper else {}), **spec.extra.get("env_kwargs", {})}
+    protocol = spec.extra.get("protocol", "success")
+    paper = protocol == "paper"
+    env_kwargs = dict(spec.extra.get("env_kwargs", {}))
     if policy.config.get("abs_action"):
         env_kwargs["abs_action"] = True  # Diffusion Policy's *_abs checkpoints command absolute positions
-    env = gym.make(task.env_id, render_mode="rgb_array" if video_dir else None, **env_kwargs)
+    env = task.make_env(protocol, render_mode="rgb_array" if video else None, **env_kwargs)
     options = {"reset_to_state": spec.extra["reset_to_state"]} if "reset_to_state" in spec.extra else None
     obs, info = env.reset(seed=seed, options=options)
     agent.reset(seed=seed)
-    frames = [env.render()] if video_dir else None
+    frames = [env.render()] if video else None
     rewards, success, done, actions, t0 = [0.0], False, False, 0, time.perf_counter()
     success_step = None
     path = [info["pos_agent"].tolist()] if "pos_agent" in info else []
     for _ in range(spec.extra.get("max_steps", task.max_steps)):
-        action = agent.act(task.obs_from_env(obs))
+        action = agent.act(obs)
         actions += 1
         if done:  # paper protocol: a done env is not stepped again; the policy still runs until the horizon
             continue
@@ -190,10 +225,8 @@ def run_episode(job: tuple) -> dict:
     wall = time.perf_counter() - t0
     env.close()  # frees the simulator (robosuite / mujoco) before the worker's next episode
     if frames is not None:
-        import imageio.v2 as imageio
-
-        Path(video_dir).mkdir(parents=True, exist_ok=True)
-        imageio.mimsave(Path(video_dir) / f"{env_name}_{spec.label or spec.solver}_{seed}.gif", frames, duration=0.1)
+        fps = float(env.metadata.get("render_fps") or 10)
+        save_video(frames, video.path(env_name, spec.label or spec.solver, seed), fps)
     decisions = [{k: d.get(k) for k in DECISION_KEYS} for d in agent.decision_stats]
     extra = task.outcome(rewards, info) if task.outcome else {}
     success = bool(extra.get(task.success_name, success))
@@ -221,7 +254,7 @@ def run_arm(
     workers: int,
     log: Path | None,
     resume: bool,
-    video_dir: str | None,
+    video: Video | None,
     progress=None,
     threads: int | None = None,
 ) -> list[dict]:
@@ -237,7 +270,7 @@ def run_arm(
             console.print(f"{log}: skipped {bad} unreadable line(s) (cut by an interruption, or not an episode record)")
     todo = [s for s in seeds if s not in done]
     threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
-    jobs = [(env_name, ckpt, spec.__dict__, s, threads, video_dir) for s in todo]
+    jobs = [(env_name, ckpt, spec.__dict__, s, threads, video) for s in todo]
     task_id = progress.add_task(spec.label, total=len(seeds), completed=len(done)) if progress else None
     fh = log.open("a") if log is not None else None
     if fh and log.stat().st_size and not log.read_bytes().endswith(b"\n"):

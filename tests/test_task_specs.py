@@ -37,6 +37,21 @@ def test_spec_dims_are_the_envs(name):
     assert spec.obs_from_env(obs).shape == (spec.obs_dim,)
     assert env.action_space.shape == (spec.action_dim,)
     env.close()
+    wrapped = spec.make_env()  # what falcon eval acts on: the policy's observations at reset and at every step
+    obs, _ = wrapped.reset(seed=0)
+    assert obs.shape == (spec.obs_dim,) and wrapped.observation_space.shape == (spec.obs_dim,)
+    assert wrapped.step(wrapped.action_space.sample())[0].shape == (spec.obs_dim,)
+    with pytest.raises(ValueError, match="protocol must be"):
+        spec.make_env("fixed-horizon")
+
+
+def test_the_paper_protocol_env_runs_past_success():
+    """``make_env("paper")`` applies the task's paper_env_kwargs (robomimic's envs do not end at success there)."""
+    spec = task_spec("lift")
+    ours, paper = spec.make_env(), spec.make_env("paper")
+    assert ours.unwrapped.terminate_on_success and not paper.unwrapped.terminate_on_success
+    assert paper.reset(seed=0)[0].shape == (spec.obs_dim,)
+    ours.close(), paper.close()
 
 
 def test_import_envs_imports_no_simulator():

@@ -87,19 +87,23 @@ class FalconActionChunkWrapper:
     ``decision_records`` and, as dicts, ``decision_stats``; ``decision_totals`` sums every decision since the
     agent was made (or ``clear_decision_stats()``) in constant memory. ``reset`` keeps all of them.
 
-    Example::
+    Example: the bundled PushT policy in a plain Gymnasium loop (``envs`` and ``checkpoints`` are the project's env
+    and checkpoint packages; only the example uses them). ``PolicyObservation`` turns the env's 40-dim keypoint
+    observation into the 20 dims the policy was trained on::
 
-        import gymnasium as gym
-        agent = FalconActionChunkWrapper(policy, solver="ddim", num_inference_steps=16,
-                                         falcon=FalconConfig(epsilon=0.05, k_min=10), seed=0)
-        env = gym.make("falcon/PushT-v0", obs_type="keypoints")
-        obs, info = env.reset(seed=100000)
-        agent.reset()
-        done = False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(agent.act(obs))
-            done = terminated or truncated
-        mean_nfe = agent.decision_totals.mean_nfe
+        >>> import gymnasium as gym
+        >>> import envs
+        >>> from checkpoints import bundled, load_policy
+        >>> agent = FalconActionChunkWrapper(load_policy(bundled("pusht")), solver="ddim", num_inference_steps=16,
+        ...                                  falcon=FalconConfig(epsilon=0.05, k_min=10), seed=0)
+        >>> env = envs.PolicyObservation(gym.make("falcon/PushT-v0", obs_type="keypoints"), envs.task_spec("pusht"))
+        >>> obs, info = env.reset(seed=100000)
+        >>> agent.reset()
+        >>> for _ in range(48):  # 6 decisions of T_a = 8 steps
+        ...     obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+        >>> totals = agent.decision_totals
+        >>> totals.decisions, totals.reused > 0, totals.nfe < 6 * 16
+        (6, True, True)
     """
 
     def __init__(

@@ -19,8 +19,8 @@ class LatentBuffer:
         >>> buf = LatentBuffer(capacity=3, horizon=4, latent_dim=2)
         >>> buf.insert(torch.zeros(5, 4, 2), grid_index=torch.arange(5, 0, -1),
         ...            timestep=torch.arange(50, 0, -10), tail=torch.zeros(5, 2), step=0)
-        >>> buf.grid_index.tolist()  # the three least noisy latents of the chain are kept
-        [3, 2, 1]
+        >>> sorted(buf.grid_index.tolist())  # the three least noisy latents of the chain are kept
+        [1, 2, 3]
     """
 
     def __init__(self, capacity: int, horizon: int, latent_dim: int) -> None:

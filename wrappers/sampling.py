@@ -95,10 +95,16 @@ def sample_chunk(
     normalized space. Stochastic solvers draw per-step noise from ``generator`` with one
     ``torch.randn`` of the batch's shape per step, as diffusers' schedulers do.
 
-    Example::
+    Example (the bundled PushT policy, from this project's ``checkpoints`` package)::
 
-        >>> latents = sample_chunk(policy, policy.normalize_obs(obs_history)[None], solver="ddim")
+        >>> from checkpoints import bundled, load_policy
+        >>> policy = load_policy(bundled("pusht"))
+        >>> obs_history = torch.zeros(policy.obs_steps, policy.obs_dim)  # the last T_o raw observations
+        >>> latents = sample_chunk(policy, policy.normalize_obs(obs_history)[None], solver="ddim",
+        ...                        num_inference_steps=4, generator=torch.Generator().manual_seed(0))
         >>> actions = policy.unnormalize_action(latents[..., : policy.action_dim])
+        >>> tuple(latents.shape), tuple(actions.shape)  # [B, T_p, latent_dim], [B, T_p, D_a]
+        ((1, 16, 2), (1, 16, 2))
     """
     spec = PolicySpec.of(policy)
     if obs.ndim != 3 or obs.shape[1:] != (spec.obs_steps, spec.obs_dim):

@@ -1,4 +1,4 @@
-"""PushT re-created with current pymunk (7.x), faithful to Diffusion Policy's env (see docs/envs.md section 1).
+"""PushT on pymunk 7 or 6 (Diffusion Policy's physics), faithful to Diffusion Policy's env (docs/envs.md section 1).
 
 A kinematic disc agent pushes a T-shaped block onto a fixed goal pose. 10 Hz control, 10 PD substeps at
 100 Hz, zero space damping (the block is quasi-static), shapely coverage, reward ``clip(coverage / 0.95, 0, 1)``,
@@ -95,7 +95,10 @@ class PushTSim:
         self.block.center_of_gravity = (0, 45)  # unweighted mean of the two centroids, as in the original
         self.space.add(self.block, *shapes)
         self.n_contact_points = 0
-        self.space.on_collision(None, None, post_solve=self._count_contacts)
+        if hasattr(self.space, "on_collision"):  # pymunk 7
+            self.space.on_collision(None, None, post_solve=self._count_contacts)
+        else:  # pymunk 6 (Diffusion Policy's data): every shape here has collision type 0
+            self.space.add_collision_handler(0, 0).post_solve = self._count_contacts
 
     def _count_contacts(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
         self.n_contact_points += len(arbiter.contact_point_set.points)

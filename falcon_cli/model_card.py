@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 CARD = Path(__file__).resolve().parents[1] / "checkpoints" / "README.md"
+BENCHMARKS = CARD.parents[1] / "BENCHMARKS.md"  # its protocol and frontier sections (``benchmarks/*.json``)
 README = CARD.parents[1] / "README.md"  # its results overview (``<!-- results:overview -->``) renders from the same
 SCORES = "scores.json"
 KEPT = (  # the summary measures a table (or a later reader) needs; the rest stays in the raw results
@@ -308,7 +309,10 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("env")
     s.add_argument("results", nargs="+", type=Path)
     s.add_argument("--command", required=True, help="the command that produced the results")
-    r = sub.add_parser("render", help="write the score tables into checkpoints/README.md (and README's overview)")
+    r = sub.add_parser(
+        "render",
+        help="write the score tables into checkpoints/README.md, README's overview and BENCHMARKS.md's protocol and frontier sections",
+    )
     r.add_argument("--check", action="store_true", help="only check that the card is up to date (exit 1 if not)")
     args = parser.parse_args(argv)
     if args.cmd == "summarize":
@@ -327,12 +331,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{env}: no <!-- scores:{env} --> block in {CARD.name}; its table stays as written", file=sys.stderr)
     readme = README.read_text()
     new_readme = render_readme(readme, scores)
+    from .bench.report import render_committed
+
+    bench = BENCHMARKS.read_text()
+    new_bench = render_committed(bench, BENCHMARKS.parent / "benchmarks")
     if args.check:
-        ok = new == card and new_readme == readme
-        print("model card up to date" if ok else "model card or README overview out of date: run render")
+        ok = new == card and new_readme == readme and new_bench == bench
+        print("model card up to date" if ok else "model card, README overview or BENCHMARKS.md out of date: run render")
         return 0 if ok else 1
     CARD.write_text(new)
     README.write_text(new_readme)
+    BENCHMARKS.write_text(new_bench)
     print(f"rendered {len(scores) - len(missing)} score table(s) into {CARD}")
     return 0
 

@@ -17,7 +17,13 @@ from falcon_cli.bench.frontier import (
     tally,
     to_confirm,
 )
-from falcon_cli.bench.report import blocks, frontier_markdown, protocol_markdown, upsert_block, write_markdown
+from falcon_cli.bench.report import (
+    blocks,
+    protocol_markdown,
+    render_committed,
+    upsert_block,
+    write_markdown,
+)
 from falcon_cli.summary import wilson
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,13 +131,13 @@ def test_upserted_blocks_replace_in_place():
 
 
 def test_the_committed_report_sections_are_rendered_from_the_committed_summaries():
-    """Fails when a frontier or protocol section of BENCHMARKS.md was edited by hand or its JSON changed."""
+    """Fails when a frontier or protocol section of BENCHMARKS.md was edited by hand or its JSON changed (fix:
+    ``python -m falcon_cli.model_card render``)."""
     md = (ROOT / "BENCHMARKS.md").read_text()
-    found = blocks(md, "frontier")
-    for path in sorted((ROOT / "benchmarks").glob("frontier_*.json")):
-        summary = json.loads(path.read_text())
-        lines = frontier_markdown(summary, "benchmarks/")
-        assert found[summary["env"]] == upsert_block("", "frontier", summary["env"], lines).lstrip("\n")
+    assert render_committed(md, ROOT / "benchmarks") == md
+    rendered = blocks(md, "frontier")
+    assert set(rendered) == {json.loads(p.read_text())["env"] for p in (ROOT / "benchmarks").glob("frontier_*.json")}
+    assert len(blocks(md, "protocol")) == int(any((ROOT / "benchmarks").glob("protocol_*.json")))
     protocols = [json.loads(p.read_text()) for p in sorted((ROOT / "benchmarks").glob("protocol_*.json"))]
     if protocols:
         lines = protocol_markdown(protocols)

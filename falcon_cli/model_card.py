@@ -311,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--command", required=True, help="the command that produced the results")
     r = sub.add_parser(
         "render",
-        help="write the score tables into checkpoints/README.md, README's overview and BENCHMARKS.md's protocol and frontier sections",
+        help="write the tables from committed summaries: the card, README's overview, BENCHMARKS.md's sections",
     )
     r.add_argument("--check", action="store_true", help="only check that the card is up to date (exit 1 if not)")
     args = parser.parse_args(argv)

@@ -137,6 +137,25 @@ def _load(ckpt: str):
     return _CACHE[ckpt]
 
 
+_ENV: dict = {}  # the last env this process made, reused by its next episode with the same settings
+
+
+def _env(task, protocol: str, render_mode: str | None, kwargs: dict):
+    """The task's env for an episode, reused from this process's previous episode when its settings are the same.
+
+    Building a robosuite env costs seconds (its MuJoCo model is compiled), more than a short episode; every env here
+    resets to the same scene and dynamics from a seed whatever ran before (``tests/test_env_reuse.py`` checks that a
+    reused env gives the episode a fresh one gives). One env is kept per process: another setting closes it first.
+    """
+    key = (task.name, protocol, render_mode, json.dumps(kwargs, sort_keys=True))
+    if key not in _ENV:
+        for old in _ENV.values():
+            old.close()  # frees the simulator (robosuite / mujoco) before the next one is built
+        _ENV.clear()
+        _ENV[key] = task.make_env(protocol, render_mode=render_mode, **kwargs)
+    return _ENV[key]
+
+
 VIDEO_FORMATS = ("gif", "mp4")
 
 
@@ -196,7 +215,7 @@ def run_episode(job: tuple) -> dict:
     env_kwargs = dict(spec.extra.get("env_kwargs", {}))
     if policy.config.get("abs_action"):
         env_kwargs["abs_action"] = True  # Diffusion Policy's *_abs checkpoints command absolute positions
-    env = task.make_env(protocol, render_mode="rgb_array" if video else None, **env_kwargs)
+    env = _env(task, protocol, "rgb_array" if video else None, env_kwargs)
     options = {"reset_to_state": spec.extra["reset_to_state"]} if "reset_to_state" in spec.extra else None
     obs, info = env.reset(seed=seed, options=options)
     agent.reset(seed=seed)
@@ -223,7 +242,6 @@ def run_episode(job: tuple) -> dict:
                 break
             done = True
     wall = time.perf_counter() - t0
-    env.close()  # frees the simulator (robosuite / mujoco) before the worker's next episode
     if frames is not None:
         fps = float(env.metadata.get("render_fps") or 10)
         save_video(frames, video.path(env_name, spec.label or spec.solver, seed), fps)

@@ -6,9 +6,9 @@
 from __future__ import annotations
 
 import importlib
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
@@ -31,6 +31,7 @@ from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
 from .runner import PROTOCOLS, VIDEO_FORMATS, RunSpec, Video, move_aside, run_arm
 from .summary import summarize
+from .tune.record import best_of
 from .ui import console, progress_bar
 
 
@@ -42,9 +43,9 @@ class EvalOptions:
     """
 
     ckpt: Path | None = None
-    solver: str = "ddpm"
+    solver: str | None = None  # None: the checkpoint's tuned configuration (falcon tune --write), else DDPM
     steps: int | None = None
-    falcon: bool = True
+    falcon: bool | None = None  # None: Falcon on, unless the tuned configuration is a plain solver
     epsilon: float | None = None
     delta: float | None = None
     k_min: int | None = None
@@ -69,14 +70,41 @@ class EvalOptions:
         return {k: getattr(self, k) for k in FALCON_PARAMS}
 
 
+def tuned_defaults(opts: EvalOptions, policy: Any) -> EvalOptions:
+    """``opts`` with what the user left unset resolved: without ``--solver``, the checkpoint's tuned configuration
+    (``falcon tune --write``: solver, steps, T_a, Falcon on or off) if it has one, else DDPM with Falcon on.
+
+    >>> class P: config = {"tuning": {"best": {"kind": "plain", "solver": "ddim", "steps": 8, "action_steps": 4}}}
+    >>> o = tuned_defaults(EvalOptions(), P())
+    >>> o.solver, o.steps, o.action_steps, o.falcon
+    ('ddim', 8, 4, False)
+    >>> o = tuned_defaults(EvalOptions(solver="ddpm"), P())  # a solver given: the tuned record is not used
+    >>> o.solver, o.steps, o.falcon
+    ('ddpm', None, True)
+    """
+    best = best_of(policy.config) if opts.solver is None else None
+    if best is None:
+        return replace(opts, solver=opts.solver or "ddpm", falcon=True if opts.falcon is None else opts.falcon)
+    return replace(
+        opts,
+        solver=best.solver,
+        steps=opts.steps or best.steps,
+        action_steps=opts.action_steps or best.action_steps,
+        falcon=(best.falcon is not None) if opts.falcon is None else opts.falcon,
+    )
+
+
 def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     """Run the arms of one `falcon eval ENV`, print the report, write the JSON; return (arm, summary) rows."""
     task = get_task(env)  # an unknown env or task is named before anything else
     if opts.protocol not in PROTOCOLS:
         raise typer.BadParameter(f"protocol must be one of {', '.join(PROTOCOLS)}, got {opts.protocol!r}")
     ckpt = checkpoint_for(env, opts.ckpt)
-    key = solver_key(opts.solver)
     policy = load_checked(env, ckpt)
+    if opts.solver is None and (best := best_of(policy.config)) is not None:
+        console.print(f"the checkpoint's tuned configuration (falcon tune --write): {best.label}")
+    opts = tuned_defaults(opts, policy)
+    key = solver_key(opts.solver)
     n = solver_steps(key, policy, opts.steps)
     params = falcon_params(policy, key, opts.falcon_overrides())
     action_steps = opts.action_steps
@@ -84,7 +112,7 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     if opts.protocol != "success":  # absent for the default, so earlier episode logs still resume
         extra["protocol"] = opts.protocol
     arms = []
-    if opts.compare or not opts.falcon:
+    if opts.compare or not opts.falcon:  # opts.falcon is resolved (True / False) by tuned_defaults
         arms.append(RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra)))
     if opts.compare or opts.falcon:
         arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
@@ -173,9 +201,12 @@ def eval_command(
         bool, typer.Option("--all", help="metaworld: every task with a bundled checkpoint, with one summary table.")
     ] = False,
     ckpt: o.Ckpt = None,
-    solver: o.SolverName = "ddpm",
+    solver: o.SolverName = None,
     steps: o.Steps = None,
-    falcon: Annotated[bool, typer.Option("--falcon/--no-falcon", help="Use Falcon (else the plain solver).")] = True,
+    falcon: Annotated[
+        bool | None,
+        typer.Option("--falcon/--no-falcon", help="Use Falcon (else the plain solver); default: on, or as tuned."),
+    ] = None,
     epsilon: o.Epsilon = None,
     delta: o.Delta = None,
     k_min: o.KMin = None,

@@ -11,6 +11,7 @@ from .eval_command import eval_command
 from .expert import expert
 from .plot import plot_app
 from .train import train
+from .tune.command import tune
 from .version import version
 
 app = typer.Typer(
@@ -44,7 +45,7 @@ def _root(
 
 
 app.command(name="eval", no_args_is_help=True)(eval_command)
-for command in (collect, expert, train, convert, version):
+for command in (collect, expert, train, tune, convert, version):
     app.command()(command)
 app.add_typer(plot_app, name="plot")
 app.add_typer(bench_app, name="bench")

@@ -15,15 +15,15 @@ from wrappers.solvers import SOLVER_CHOICES
 from .registry import TEST_SEED_START
 
 
-def _canonical_solver(name: str) -> str:
+def _canonical_solver(name: str | None) -> str | None:
     """One parameter on purpose: Typer hands a callback with more parameters its context as well."""
     from .common import solver_key
 
-    return solver_key(name)
+    return None if name is None else solver_key(name)
 
 
 SolverName = Annotated[
-    str,
+    str | None,
     typer.Option(callback=_canonical_solver, help=f"Base solver, one of {' | '.join(SOLVER_CHOICES)} (any case)."),
 ]
 Steps = Annotated[

@@ -31,11 +31,18 @@ stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4
 stage results/bp_abs4 results/bp_abs3 42000 85 1.5e-4
 stage results/bp_abs5 results/bp_abs4 41000 92 1e-4
 $F convert "${STAGES[-1]}" checkpoints/blockpush --half --action-steps "$TA"
-# The recommended Falcon parameters, as chosen on validation seeds (bash scripts/tune.sh blockpush, N=20).
-common="epsilon=0.05 delta=0.1 buffer_size=50 kappa=1 shift=true"
-.venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddpm $common k_min=10
-.venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush ddim $common k_min=30
-.venv/bin/python scripts/set_falcon_defaults.py checkpoints/blockpush dpmsolver++ $common k_min=30
+# The recommended Falcon parameters of the bundled checkpoint, as chosen on validation seeds 200000-200019 with the
+# former scripts/tune.sh grid (N=20; in the repository up to commit 315ab38). `falcon tune blockpush --write` is the
+# way to choose them now.
+.venv/bin/python - checkpoints/blockpush/config.json <<'PY'
+import json
+import sys
+path = sys.argv[1]
+config = json.load(open(path))
+common = {"epsilon": 0.05, "delta": 0.1, "buffer_size": 50, "kappa": 1, "dist": "rms", "shift": True, "score_stride": 1}
+config["falcon"] = {s: {**common, "k_min": k} for s, k in (("ddpm", 10), ("ddim", 30), ("dpmsolver++", 30))}
+open(path, "w").write(json.dumps(config, indent=1) + "\n")
+PY
 # One training log for the chain: the stage, the step and seconds counted from the first stage's start.
 .venv/bin/python - "${STAGES[@]}" <<'PY'
 import csv

@@ -1,0 +1,185 @@
+"""The search: Optuna's TPE sampler proposes configurations, each runs on successively more validation seeds
+(rungs), and is dropped as soon as it is worse than the reference on the same seeds (``paired``) or, by Optuna's
+successive-halving pruner, slower than the best of the trials that reached the same rung.
+
+Why Optuna: its SQLite storage makes a study resumable and inspectable (every trial with its parameters, state and
+intermediate values, ``optuna-dashboard`` can open it), TPE handles the conditional space (Falcon's parameters exist
+only when Falcon is on) and ``SuccessiveHalvingPruner`` is the halving scheme. What Optuna does not know, the
+success constraint on paired seeds, is applied here before a trial reports its compute, so an infeasible fast
+configuration never ranks in a rung. A trial's record (its configuration, per-rung summary and paired test, its
+verdict) is kept in the trial's user attributes, so the report is rebuilt from the study alone.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from ..bench.frontier import Point
+from .paired import paired_check
+
+MEASURES = {"wall": "policy_ms_per_step", "nfe": "nfe_per_step"}
+KEPT = ("success_rate", "success_ci95", "nfe_per_step", "policy_ms_per_step", "nfe_mean", "latency_ms_p50")
+# evaluate(point, seeds) -> (success per seed, in seed order; a summary with at least KEPT)
+Evaluate = Callable[[Point, list[int]], tuple[list[bool], dict]]
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """How a study runs.
+
+    Args:
+        objective: ``wall`` (agent wall-clock per env step on this machine) or ``nfe`` (network calls per env step).
+        rungs: cumulative seed counts of the rungs (``(5, 15, 50)``: 5 seeds, then 10 more, then 35 more).
+        seed: the first validation seed; rung r runs seeds ``seed .. seed + rungs[r] - 1``.
+        trials: trials to run in this call (a resumed study adds them to those it has).
+        timeout_s: stop starting trials after this many seconds (None: no limit).
+        margin: the success a winner may lose against the reference on the final rung (0.02: 2 points).
+        alpha: level of the one-sided paired test that drops a candidate as worse at any rung.
+        reduction: successive halving's factor (keep the fastest 1/reduction at each rung).
+        sampler_seed: the TPE sampler's seed.
+    """
+
+    objective: str = "wall"
+    rungs: tuple[int, ...] = (5, 15, 50)
+    seed: int = 200000
+    trials: int = 60
+    timeout_s: float | None = None
+    margin: float = 0.02
+    alpha: float = 0.05
+    reduction: int = 3
+    sampler_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.objective not in MEASURES:
+            raise ValueError(f"objective must be one of {', '.join(MEASURES)}, got {self.objective!r}")
+        if not self.rungs or list(self.rungs) != sorted(set(self.rungs)) or self.rungs[0] < 1:
+            raise ValueError(f"rungs must be increasing seed counts >= 1, got {self.rungs}")
+
+    @property
+    def measure(self) -> str:
+        return MEASURES[self.objective]
+
+
+def _optuna():
+    try:
+        import optuna
+    except ImportError:
+        import typer
+
+        raise typer.BadParameter('falcon tune needs optuna: pip install ".[tune]"') from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def open_study(path: Path, name: str, settings: SearchSettings, known: Sequence[dict]) -> Any:
+    """Create or resume the study in ``path`` (SQLite). A new study starts with the ``known`` configurations
+    (trial parameters, e.g. the reference and the hand-tuned Falcon) enqueued. A trial that Ctrl-C stopped (Optuna
+    marks it failed) or a kill left running (marked failed here) is enqueued again, once: its finished episodes are
+    in the episode log, so it continues rather than restarts."""
+    optuna = _optuna()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        sampler = optuna.samplers.TPESampler(seed=settings.sampler_seed, multivariate=True, group=True)
+    pruner = optuna.pruners.SuccessiveHalvingPruner(
+        min_resource=settings.rungs[0], reduction_factor=settings.reduction, min_early_stopping_rate=0
+    )
+    study = optuna.create_study(
+        storage=f"sqlite:///{path}", study_name=name, direction="minimize", sampler=sampler, pruner=pruner,
+        load_if_exists=True,
+    )  # fmt: skip
+    if not study.trials:
+        for params in known:
+            study.enqueue_trial(params, skip_if_exists=True)
+    state = optuna.trial.TrialState
+    for t in study.get_trials(deepcopy=False, states=(state.RUNNING,)):  # the process was killed mid-trial
+        study.tell(t.number, state=state.FAIL)
+    alive = (state.COMPLETE, state.PRUNED, state.WAITING, state.RUNNING)
+    seen = [t.params for t in study.get_trials(deepcopy=False, states=alive)]
+    for t in study.get_trials(deepcopy=False, states=(state.FAIL,)):  # Ctrl-C (or a kill) ended it: run it again
+        if t.params and t.params not in seen:
+            study.enqueue_trial(t.params, skip_if_exists=False)
+            seen.append(t.params)
+    return study
+
+
+def run_search(
+    study: Any,
+    settings: SearchSettings,
+    reference: Point,
+    propose: Callable[[Any], Point],
+    evaluate: Evaluate,
+    on_trial: Callable[[], None] | None = None,
+) -> None:
+    """Run ``settings.trials`` trials of ``study``: each proposes a configuration (``propose(trial)``), runs it rung
+    by rung beside the reference on the same seeds, and reports its compute per env step."""
+    optuna = _optuna()
+    seeds = list(range(settings.seed, settings.seed + settings.rungs[-1]))
+    reference_runs: dict[int, list[bool]] = {}
+
+    def reference_success(n: int) -> list[bool]:
+        if n not in reference_runs:
+            reference_runs[n] = evaluate(reference, seeds[:n])[0]
+        return reference_runs[n]
+
+    def objective(trial: Any) -> float:
+        point = propose(trial)
+        trial.set_user_attr("point", asdict(point))
+        trial.set_user_attr("label", point.label)
+        last = len(settings.rungs) - 1
+        for r, n in enumerate(settings.rungs):
+            success, summary = evaluate(point, seeds[:n])
+            check = paired_check(success, reference_success(n), settings.margin, settings.alpha, final=r == last)
+            compute = float(summary[settings.measure])
+            record = {"seeds": n, "summary": {k: summary[k] for k in KEPT}, "paired": check.to_dict()}
+            trial.set_user_attr(f"rung_{r}", record)
+            trial.set_user_attr("rungs_run", r + 1)
+            if not check.ok:
+                worse = check.p_worse < settings.alpha
+                trial.set_user_attr("verdict", "worse" if worse else f"more than {settings.margin:.0%} lost")
+                raise optuna.TrialPruned()
+            trial.report(compute, n)
+            if r < last and trial.should_prune():
+                trial.set_user_attr("verdict", "slower")
+                raise optuna.TrialPruned()
+        trial.set_user_attr("verdict", "kept")
+        return compute
+
+    callbacks = [lambda study, trial: on_trial()] if on_trial else []
+    study.optimize(objective, n_trials=settings.trials, timeout=settings.timeout_s, callbacks=callbacks)
+
+
+def trial_records(study: Any) -> list[dict]:
+    """Every trial that ran, from the study alone: configuration, state, verdict, its last rung's record."""
+    out = []
+    for t in study.trials:
+        if "point" not in t.user_attrs:
+            continue  # failed before proposing
+        runs = t.user_attrs.get("rungs_run", 0)
+        last = t.user_attrs.get(f"rung_{runs - 1}") if runs else None
+        out.append({
+            "number": t.number,
+            "state": t.state.name,
+            "label": t.user_attrs["label"],
+            "point": t.user_attrs["point"],
+            "verdict": t.user_attrs.get("verdict", "failed" if t.state.name == "FAIL" else "running"),
+            "rungs_run": runs,
+            "value": t.value,
+            "last_rung": last,
+        })  # fmt: skip
+    return out
+
+
+def best_record(records: list[dict]) -> dict | None:
+    """The kept trial with the least compute (ties: higher success, then the earlier trial); None if none kept."""
+    kept = [r for r in records if r["verdict"] == "kept"]
+    if not kept:
+        return None
+    return min(kept, key=lambda r: (r["value"], -r["last_rung"]["summary"]["success_rate"], r["number"]))
+
+
+__all__ = ["MEASURES", "SearchSettings", "best_record", "open_study", "run_search", "trial_records"]

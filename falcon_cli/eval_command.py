@@ -29,7 +29,7 @@ from .common import (
 )
 from .eval_report import compare_modes, show
 from .registry import METAWORLD_TASKS, TEST_SEED_START, env_name, envs_help, get_task
-from .runner import PROTOCOLS, VIDEO_FORMATS, RunSpec, Video, move_aside, run_arm
+from .runner import PROTOCOLS, VIDEO_FORMATS, RunSpec, Video, move_aside, run_arm, use_backend
 from .summary import summarize
 from .tune.record import best_of
 from .ui import console, progress_bar
@@ -231,9 +231,12 @@ def eval_command(
     ] = "gif",
     workers: o.Workers = 2,
     threads: o.Threads = None,
+    backend: o.Backend = "local",
+    address: o.Address = None,
 ) -> None:
     """Evaluate a checkpoint on an env: mean score, success with 95% CI, NFE (denoise, scoring, total), speedup,
     decision latency, memory; --compare runs plain and Falcon side by side."""
+    use_backend(backend, address)
     values = locals()
     opts = EvalOptions(**{f.name: values[f.name] for f in fields(EvalOptions)})
     if env == "metaworld" and all_tasks:

@@ -38,6 +38,18 @@ Threads = Annotated[
     int | None,
     typer.Option(min=1, help="torch threads per worker (default: cores / workers; 1 when other jobs share the CPU)."),
 ]
+Backend = Annotated[
+    str,
+    typer.Option(
+        callback=lambda v: v.lower(), help="Where episodes run: local (a process pool here) or ray (a Ray instance)."
+    ),
+]
+Address = Annotated[
+    str | None,
+    typer.Option(
+        help="With --backend ray: the Ray address (default: RAY_ADDRESS, else a local instance; auto: a running one)."
+    ),
+]
 MetaWorldTask = Annotated[
     str | None, typer.Option("--task", help="MetaWorld task (with env metaworld), e.g. button-press-v3.")
 ]

@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 PROTOCOLS = ("success", "paper")
 
@@ -116,24 +117,52 @@ def move_aside(log: Path) -> Path | None:
 
 
 _CACHE: dict = {}
+BACKENDS = ("local", "ray")
+BACKEND: dict[str, str | None] = {"name": "local", "address": None}  # set once per command by ``use_backend``
+
+
+def use_backend(name: str = "local", address: str | None = None) -> None:
+    """Where this command's episodes run: ``local`` (a process pool here) or ``ray`` (actors on a Ray instance at
+    ``address``, default ``RAY_ADDRESS`` or a local one). A one-line error for anything else.
+
+    >>> use_backend("local"); BACKEND["name"]
+    'local'
+    """
+    if name not in BACKENDS:
+        import typer
+
+        raise typer.BadParameter(f"--backend must be one of {', '.join(BACKENDS)}, got {name!r}")
+    if address and name != "ray":
+        import typer
+
+        raise typer.BadParameter("--address is for --backend ray")
+    BACKEND.update(name=name, address=address)
+
+
 _REPORTED: set[tuple[str, int]] = set()
+
+
+def use_policy(ckpt: str, policy: Any) -> None:
+    """Make ``policy`` the one episodes of ``ckpt`` use in this process (a Ray actor's, from the object store),
+    after the warm-up call that a fresh process pays outside the timed decisions."""
+    import torch
+
+    from wrappers import PolicySpec
+
+    spec = PolicySpec.of(policy)
+    with torch.inference_mode():  # the first call of a fresh process pays torch's lazy set-up: not timed
+        for batch in (1, 8):
+            obs = torch.zeros(batch, spec.obs_steps, spec.obs_dim)
+            lat = torch.zeros(batch, spec.horizon, spec.latent_dim)
+            policy.predict_noise(obs, lat, torch.zeros(batch, dtype=torch.long))
+    _CACHE[ckpt] = policy
 
 
 def _load(ckpt: str):
     if ckpt not in _CACHE:
-        import torch
-
         from checkpoints import load_policy
-        from wrappers import PolicySpec
 
-        policy = load_policy(ckpt)
-        spec = PolicySpec.of(policy)
-        with torch.inference_mode():  # the first call of a fresh process pays torch's lazy set-up: not timed
-            for batch in (1, 8):
-                obs = torch.zeros(batch, spec.obs_steps, spec.obs_dim)
-                lat = torch.zeros(batch, spec.horizon, spec.latent_dim)
-                policy.predict_noise(obs, lat, torch.zeros(batch, dtype=torch.long))
-        _CACHE[ckpt] = policy
+        use_policy(ckpt, load_policy(ckpt))
     return _CACHE[ckpt]
 
 
@@ -303,7 +332,12 @@ def run_arm(
             progress.advance(task_id)
 
     try:
-        if workers <= 1 or len(jobs) <= 1:
+        if BACKEND["name"] == "ray":
+            from .ray_backend import run_jobs
+
+            for rec in run_jobs(jobs, workers, threads, BACKEND["address"]):
+                finish(rec)
+        elif workers <= 1 or len(jobs) <= 1:
             for j in jobs:
                 finish(run_episode(j))
         else:

@@ -11,9 +11,9 @@ import typer
 from rich.table import Table
 
 from ..common import falcon_params, load_checked, slug, solver_key, solver_steps
-from ..options import Seed, SolverName, Steps, Threads, Workers
+from ..options import Address, Backend, Seed, SolverName, Steps, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
-from ..runner import RunSpec, run_arm
+from ..runner import RunSpec, run_arm, use_backend
 from ..summary import summarize
 from ..ui import console, progress_bar
 from .arms import SMOKE_EPISODES, SMOKE_HORIZON
@@ -36,9 +36,12 @@ def ablate(
     out: Path = typer.Option(Path("results/bench"), help="Folder for the JSON, log and PNG."),
     workers: Workers = 2,
     threads: Threads = None,
+    backend: Backend = "local",
+    address: Address = None,
     smoke: bool = typer.Option(False, help="2 episodes of 24 steps per value, in one process."),
 ) -> None:
     """Score and NFE speedup against one Falcon parameter (the paper's ablations), or adaptive vs fixed starts."""
+    use_backend(backend, address)
     from checkpoints import bundled
 
     if param not in ABLATE_PARAMS:

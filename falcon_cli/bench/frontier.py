@@ -23,9 +23,9 @@ from typing import Annotated, Any
 import typer
 
 from ..common import falcon_params, load_checked, slug
-from ..options import Protocol, Seed, Threads, Workers
+from ..options import Address, Backend, Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
-from ..runner import RunSpec, run_arm
+from ..runner import RunSpec, run_arm, use_backend
 from ..summary import summarize
 from ..ui import console, progress_bar
 from .arms import SMOKE_EPISODES, SMOKE_HORIZON, smoke_extra
@@ -210,11 +210,14 @@ def frontier(
     md: Path | None = typer.Option(None, help="Report whose frontier sections to update (default: BENCHMARKS.md)."),
     workers: Workers = 2,
     threads: Threads = None,
+    backend: Backend = "local",
+    address: Address = None,
     smoke: bool = typer.Option(
         False, help="A few points, 2 episodes of 24 steps (3 confirmed), in one process: checks the pipeline."
     ),
 ) -> None:
     """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
+    use_backend(backend, address)
     from checkpoints import bundled
 
     from .plots import plot_frontier

@@ -19,9 +19,9 @@ import numpy as np
 import typer
 
 from ..common import falcon_params, load_checked, slug, solver_steps
-from ..options import Seed, SolverName, Steps, Threads, Workers
+from ..options import Address, Backend, Seed, SolverName, Steps, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
-from ..runner import RunSpec, run_arm
+from ..runner import RunSpec, run_arm, use_backend
 from ..summary import summarize
 from ..ui import console, progress_bar
 from .arms import SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, smoke_extra
@@ -79,11 +79,14 @@ def protocol(
     md: Path | None = typer.Option(None, help="Report whose protocol sections to update (default: BENCHMARKS.md)."),
     workers: Workers = 2,
     threads: Threads = None,
+    backend: Backend = "local",
+    address: Address = None,
     smoke: bool = typer.Option(
         False, help="2 episodes with a 24-step horizon, DDPM at 10 steps, in one process: checks the pipeline."
     ),
 ) -> None:
     """The recommended Falcon arm in our protocol and the paper's, on the same seeds, beside the paper's speedup."""
+    use_backend(backend, address)
     from checkpoints import bundled
 
     from .report import protocol_markdown, upsert_block

@@ -23,8 +23,9 @@ from ..common import (
     solver_key,
     write_json,
 )
-from ..options import Protocol, Seed, Threads, Workers
+from ..options import Address, Backend, Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
+from ..runner import use_backend
 from ..ui import console, progress_bar
 from .arms import ARMS, SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, run_solver
 from .plots import plot_env
@@ -98,12 +99,15 @@ def run(
     protocol: Protocol = "success",
     workers: Workers = 2,
     threads: Threads = None,
+    backend: Backend = "local",
+    address: Address = None,
     smoke: bool = typer.Option(
         False, help="2 episodes of 24 steps per arm, DDPM at 10 steps, in one process: checks the pipeline only."
     ),
     fresh: bool = typer.Option(False, help="Delete earlier episode logs instead of resuming from them."),
 ) -> None:
     """Five arms per env and solver (plain, Falcon, Falcon shift, equal-NFE, warm start); resumable."""
+    use_backend(backend, address)
     import torch
 
     from checkpoints import bundled

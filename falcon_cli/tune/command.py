@@ -71,11 +71,16 @@ def tune(
     write: Annotated[bool, typer.Option(help="Store the winner in the checkpoint's config.json.")] = False,
     workers: o.Workers = 2,
     threads: o.Threads = None,
+    backend: o.Backend = "local",
+    address: o.Address = None,
     smoke: Annotated[
         bool, typer.Option(help="3 trials on 1 then 2 seeds, 24-step episodes, in one process: checks the pipeline.")
     ] = False,
 ) -> None:
     """Find the fastest sampler configuration (plain or Falcon) that keeps the reference's success."""
+    from ..runner import use_backend
+
+    use_backend(backend, address)
     from checkpoints import checkpoint_digest
 
     from ..bench.arms import smoke_extra

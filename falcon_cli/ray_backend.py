@@ -1,0 +1,133 @@
+"""``--backend ray``: episodes on Ray actors, on this machine or a cluster, with the local backend's results.
+
+Each of ``--workers`` actors (``--threads`` CPUs each) builds its env and keeps its policy once, and runs episodes
+through the same ``runner.run_episode`` as the process pool, so an episode's record is the same whichever backend
+ran it (timings aside). The driver puts each checkpoint's policy in Ray's object store once (``ray.put``): actors on
+other hosts need no copy of the checkpoint file. Results come back as they finish; the driver writes the episode log
+and returns them sorted by seed, as the local backend does.
+
+Faults: actors restart when their process dies and Ray retries the episode that was running there (``max_restarts``
+and ``max_task_retries`` unlimited), so a killed worker loses and duplicates nothing; an episode that raises comes
+back as an error naming its seed (``EpisodeError``), not as a hang; after Ctrl-C on the driver the log holds every
+finished episode and ``--resume`` finishes the run.
+
+Where: ``--address`` (default ``RAY_ADDRESS``, else a local instance that ``ray.init()`` starts). The headless GL
+backend (``MUJOCO_GL``) and the thread count go to the workers through Ray's runtime environment; on a local
+instance the workers also import this same source tree (``PYTHONPATH``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+_STATE: dict[str, Any] = {"actors": None, "key": None, "policies": {}}
+
+
+class EpisodeError(RuntimeError):
+    """An episode raised on a Ray worker; the message names the seed and the error."""
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        import typer
+
+        raise typer.BadParameter('--backend ray needs ray: pip install ".[ray]"') from None
+    return ray
+
+
+def start(address: str | None, threads: int) -> Any:
+    """Connect to (or start) Ray once per process."""
+    ray = _ray()
+    if not ray.is_initialized():
+        address = address or os.environ.get("RAY_ADDRESS")
+        env_vars = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(threads)}
+        if address is None:  # a local instance: the workers import the driver's source tree
+            env_vars["PYTHONPATH"] = os.pathsep.join(
+                p for p in (str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH")) if p
+            )
+        ray.init(
+            address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+            runtime_env={"env_vars": env_vars},
+        )  # fmt: skip
+    return ray
+
+
+class _Episodes:
+    """One Ray actor: runs episodes with ``runner.run_episode``, keeping its env and policies between them."""
+
+    def __init__(self) -> None:
+        self.loaded: set[str] = set()
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def run(self, job: tuple, policy: list) -> dict:
+        import ray
+
+        from . import runner
+
+        ckpt, seed = job[1], job[3]
+        try:
+            if ckpt not in self.loaded:  # the policy from the object store (``policy`` wraps its ref: not resolved)
+                runner.use_policy(ckpt, ray.get(policy[0]))
+                self.loaded.add(ckpt)
+            return runner.run_episode(job)
+        except Exception as e:  # an episode that raises: its seed and error go back to the driver
+            return {"seed": seed, "error": f"{type(e).__name__}: {e}"}
+
+
+def _actors(ray: Any, workers: int, threads: int) -> list:
+    key = (workers, threads)
+    if _STATE["key"] != key:
+        for a in _STATE["actors"] or []:
+            ray.kill(a)
+        remote = ray.remote(_Episodes).options(num_cpus=threads, max_restarts=-1, max_task_retries=-1)
+        _STATE["actors"], _STATE["key"] = [remote.remote() for _ in range(workers)], key
+    return _STATE["actors"]
+
+
+def _policy_ref(ray: Any, ckpt: str) -> Any:
+    if ckpt not in _STATE["policies"]:
+        from checkpoints import load_policy
+
+        _STATE["policies"][ckpt] = ray.put(load_policy(ckpt))
+    return _STATE["policies"][ckpt]
+
+
+def run_jobs(jobs: Iterable[tuple], workers: int, threads: int, address: str | None = None) -> Iterator[dict]:
+    """Run episode jobs on ``workers`` actors; yield each record as it finishes (any order)."""
+    ray = start(address, threads)
+    jobs = list(jobs)
+    if not jobs:
+        return
+    actors = _actors(ray, workers, threads)
+    refs = {ckpt: [_policy_ref(ray, ckpt)] for ckpt in {j[1] for j in jobs}}
+    pending, queue = {}, list(jobs)
+    for actor in actors:  # one episode per actor at a time; the next goes to whichever finishes first
+        if queue:
+            job = queue.pop(0)
+            pending[actor.run.remote(job, refs[job[1]])] = actor
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        actor = pending.pop(ready[0])
+        rec = ray.get(ready[0])
+        if queue:
+            job = queue.pop(0)
+            pending[actor.run.remote(job, refs[job[1]])] = actor
+        if "error" in rec:
+            raise EpisodeError(f"seed {rec['seed']}: {rec['error']}")
+        yield rec
+
+
+def actor_pids() -> list[int]:
+    """The process ids of the current actors (tests kill one to check that nothing is lost)."""
+    ray = _ray()
+    return ray.get([a.pid.remote() for a in _STATE["actors"] or []])
+
+
+__all__ = ["EpisodeError", "actor_pids", "run_jobs", "start"]

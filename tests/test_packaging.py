@@ -33,3 +33,17 @@ def test_the_wheel_builds_quietly_with_licenses_and_checkpoints(tmp_path):
     license_text = (ROOT / "LICENSE").read_text()
     assert "Columbia Artificial Intelligence and Robotics Lab" in license_text  # Diffusion Policy's MIT notice
     assert (ROOT / "CITATION.cff").read_text().startswith("cff-version:")
+
+
+def test_the_repository_tracks_no_environment_and_no_link():
+    """A clone gets sources, not a virtual environment or a symlink into someone's machine (one was committed once:
+    a worktree's ``.venv`` link, which a checkout then put in place of the real environment)."""
+    root = Path(__file__).resolve().parents[1]
+    listed = subprocess.run(["git", "ls-files", "-s"], cwd=root, capture_output=True, text=True)
+    if listed.returncode != 0:
+        import pytest
+
+        pytest.skip("not a git checkout")
+    entries = [line.split(maxsplit=3) for line in listed.stdout.splitlines()]
+    assert [e[3] for e in entries if e[0] == "120000"] == []  # mode 120000: a symbolic link
+    assert [e[3] for e in entries if e[3].split("/")[0].startswith(".venv")] == []

@@ -18,7 +18,17 @@ import typer
 from .registry import cli_name, get_task
 from .ui import console, progress_bar
 
-FALCON_PARAMS = ("epsilon", "delta", "k_min", "buffer_size", "kappa", "shift", "score_stride")
+FALCON_PARAMS = (
+    "epsilon",
+    "delta",
+    "k_min",
+    "buffer_size",
+    "kappa",
+    "shift",
+    "score_stride",
+    "max_scored",
+    "recent_only",
+)
 
 
 def solver_key(name: str, option: str = "--solver") -> str:

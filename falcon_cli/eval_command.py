@@ -53,6 +53,8 @@ class EvalOptions:
     kappa: float | None = None
     shift: bool | None = None
     score_stride: int | None = None
+    max_scored: int | None = None
+    recent_only: bool | None = None
     action_steps: int | None = None
     protocol: str = "success"
     episodes: int = 50
@@ -214,6 +216,8 @@ def eval_command(
     kappa: o.Kappa = None,
     shift: o.Shift = None,
     score_stride: o.ScoreStride = None,
+    max_scored: o.MaxScored = None,
+    recent_only: o.RecentOnly = None,
     action_steps: o.ActionSteps = None,
     protocol: o.Protocol = "success",
     episodes: o.Episodes = 50,

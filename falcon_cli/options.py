@@ -85,3 +85,10 @@ Shift = Annotated[bool | None, typer.Option("--shift/--no-shift", help="Time-ali
 ScoreStride = Annotated[
     int | None, typer.Option(help="Score every s-th buffered noise level (cheaper scoring call; 1 = all, the paper's).")
 ]
+MaxScored = Annotated[
+    int | None, typer.Option(min=0, help="Score at most m latents, the least noisy at or above k_min (0 = all).")
+]
+RecentOnly = Annotated[
+    bool | None,
+    typer.Option("--recent-only/--all-decisions", help="Score only the previous decision's chain (our extension)."),
+]

@@ -335,3 +335,43 @@ def test_score_stride_scores_every_sth_noise_level():
         assert strided == -(-full // 4)  # ceil(full / 4) of the eligible latents
     with pytest.raises(ValueError, match="score_stride"):
         FalconConfig(score_stride=0)
+
+
+def _scored(cfg: FalconConfig, steps: int = 40) -> FalconActionChunkWrapper:
+    agent = FalconActionChunkWrapper(GaussianChunkPolicy(), "ddpm", 100, falcon=cfg, seed=0)
+    for o in smooth_stream(steps):
+        agent.act(o)
+    return agent
+
+
+def test_max_scored_caps_the_scoring_call_at_the_least_noisy_latents_above_k_min():
+    full = _scored(FalconConfig(epsilon=0.05, delta=0.0, k_min=10))
+    capped = _scored(FalconConfig(epsilon=0.05, delta=0.0, k_min=10, max_scored=3))
+    assert all(d["score_batch"] <= 3 for d in capped.decision_stats)
+    assert (
+        max(d["score_batch"] for d in capped.decision_stats) == 3 < max(d["score_batch"] for d in full.decision_stats)
+    )
+    # every start it picked is among the 3 least noisy eligible levels: timestep 10, 11, 12 on DDPM's unit grid
+    starts = [d["start_timestep"] for d in capped.decision_stats if d["source_step"] is not None]
+    assert starts and all(10 <= t <= 12 for t in starts)
+    with pytest.raises(ValueError, match="max_scored"):
+        FalconConfig(max_scored=-1)
+
+
+def test_recent_only_scores_only_the_previous_decisions_chain():
+    agent = _scored(FalconConfig(epsilon=0.05, delta=0.0, k_min=10, recent_only=True))
+    stats = agent.decision_stats
+    steps = [d["step"] for d in stats]
+    for prev, d in zip(steps, stats[1:], strict=False):
+        if d["source_step"] is not None:
+            assert d["source_step"] == prev  # never an older decision's latent
+    full = _scored(FalconConfig(epsilon=0.05, delta=0.0, k_min=10))
+    assert sum(d["score_batch"] for d in stats) < sum(d["score_batch"] for d in full.decision_stats)
+    with pytest.raises(ValueError, match="recent_only must be True or False"):
+        FalconConfig(recent_only=1)
+
+
+def test_the_later_options_stay_out_of_records_at_their_defaults():
+    """Records and resumable run keys made before ``max_scored`` and ``recent_only`` keep their identity."""
+    assert "max_scored" not in FalconConfig().to_dict() and "recent_only" not in FalconConfig().to_dict()
+    assert FalconConfig(**FalconConfig(recent_only=True).to_dict()).recent_only is True  # round trip

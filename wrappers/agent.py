@@ -448,8 +448,12 @@ class FalconActionChunkWrapper:
             e = envs[j]
             b = e.buffer
             keep = torch.nonzero(b.timestep >= cfg.k_min).flatten()
+            if cfg.recent_only and len(keep):  # only the previous decision's chain
+                keep = keep[b.step[keep] == b.step[keep].max()]
             if cfg.score_stride > 1 and len(keep) > 1:  # every s-th noise level, lowest first
                 keep = keep[torch.argsort(b.timestep[keep], stable=True)][:: cfg.score_stride]
+            if 0 < cfg.max_scored < len(keep):  # the m least noisy at or above k_min
+                keep = keep[torch.argsort(b.timestep[keep], stable=True)][: cfg.max_scored]
             if len(keep) == 0:
                 records[j].empty_candidates = True
                 continue

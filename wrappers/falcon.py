@@ -22,6 +22,13 @@ class FalconConfig:
     - ``shift``: this project's time-aligned reuse (off by default, the paper's scheme).
     - ``score_stride``: score every s-th eligible latent by noise level (1 = all, the paper's scheme); the
       scoring call's batch shrinks s-fold, which is what costs on a CPU.
+    - ``max_scored``: score at most m latents per env and decision, the m least noisy ones at or above ``k_min``
+      (0 = no cap, the paper's scheme): ``k_min`` places the window, ``max_scored`` sizes the scoring call.
+    - ``recent_only``: score only the previous decision's chain (the latents stored at the latest step), not the
+      older decisions' (False, the paper's scheme).
+
+    The two CPU-aware options added after the others (``max_scored``, ``recent_only``) appear in ``to_dict`` only
+    when set, so records and resumable logs made before them keep their identity.
 
     Example::
 
@@ -37,6 +44,8 @@ class FalconConfig:
     dist: str = "rms"
     shift: bool = False
     score_stride: int = 1
+    max_scored: int = 0
+    recent_only: bool = False
 
     def __post_init__(self) -> None:
         _check_real("epsilon", self.epsilon, low=0.0)
@@ -45,14 +54,27 @@ class FalconConfig:
         _check_int("k_min", self.k_min, low=0)
         _check_int("buffer_size", self.buffer_size, low=1)
         _check_int("score_stride", self.score_stride, low=1)
-        if not isinstance(self.shift, bool):
-            raise ValueError(f"FalconConfig.shift must be True or False, got {self.shift!r}")
+        _check_int("max_scored", self.max_scored, low=0)
+        for name in ("shift", "recent_only"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"FalconConfig.{name} must be True or False, got {getattr(self, name)!r}")
         if self.dist not in ("rms", "l2"):
             raise ValueError(f"FalconConfig.dist must be 'rms' or 'l2', got {self.dist!r}")
 
     def to_dict(self) -> dict:
-        """Plain dict, for result files."""
-        return asdict(self)
+        """Plain dict, for result files; the later options only where they differ from their defaults.
+
+        >>> sorted(FalconConfig().to_dict())[-3:], FalconConfig(max_scored=4).to_dict()["max_scored"]
+        (['kappa', 'score_stride', 'shift'], 4)
+        """
+        d = asdict(self)
+        for name, default in _LATER_OPTIONS.items():
+            if d[name] == default:
+                del d[name]
+        return d
+
+
+_LATER_OPTIONS = {"max_scored": 0, "recent_only": False}  # left out of to_dict at their defaults
 
 
 def _check_real(name: str, value: object, low: float, high: float = math.inf) -> None:

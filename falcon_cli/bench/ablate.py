@@ -20,12 +20,12 @@ from .arms import SMOKE_EPISODES, SMOKE_HORIZON
 from .plots import plot_ablation
 from .run import common_options
 
-ABLATE_PARAMS = ("epsilon", "delta", "k_min", "kappa", "buffer_size", "score_stride", "selection")
+ABLATE_PARAMS = ("epsilon", "delta", "k_min", "kappa", "buffer_size", "score_stride", "max_scored", "selection")
 
 
 def ablate(
     env: str = typer.Argument(..., help="Env with a bundled checkpoint."),
-    param: str = typer.Option(..., help="epsilon | delta | k_min | kappa | buffer_size | score_stride | selection"),
+    param: str = typer.Option(..., help=" | ".join(ABLATE_PARAMS)),
     values: str = typer.Option(
         "", help="Comma-separated values (selection: adaptive,K/2,K/5; default: a sweep around the checkpoint's)."
     ),
@@ -58,6 +58,7 @@ def ablate(
         "kappa": "0,0.5,1,5,20",
         "buffer_size": "5,10,20,50,100",
         "score_stride": "1,2,4,8",
+        "max_scored": "0,1,2,4,8",
         "selection": "adaptive,K/2,K/5",
     }
     vals = [v.strip() for v in (values or defaults[param]).split(",") if v.strip()]
@@ -75,7 +76,7 @@ def ablate(
                 frac = int(v.split("/")[1])
                 specs.append(RunSpec(key, n, None, v, extra, {"steps": max(1, n // frac), "source": "chain"}))
         else:
-            cast = int if param in ("k_min", "buffer_size", "score_stride") else float
+            cast = int if param in ("k_min", "buffer_size", "score_stride", "max_scored") else float
             specs.append(RunSpec(key, n, {**rec, param: cast(v)}, f"{param}={v}", extra))
     rows = []
     modes = get_task(env).modes

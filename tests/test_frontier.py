@@ -142,3 +142,25 @@ def test_the_committed_report_sections_are_rendered_from_the_committed_summaries
     if protocols:
         lines = protocol_markdown(protocols)
         assert blocks(md, "protocol")["all"] == upsert_block("", "protocol", "all", lines).lstrip("\n")
+
+
+def test_variants_add_falcon_points_on_every_base_solver():
+    """``--variant`` (issue 18's levers) adds Falcon points with the recommended parameters and the variant's."""
+    import pytest
+    import typer
+
+    from checkpoints import bundled, load_policy
+    from falcon_cli.bench.frontier import parse_variant, variant_points
+
+    policy = load_policy(bundled("pusht"))
+    points = variant_points(policy, [parse_variant("max_scored=2"), parse_variant("recent_only=true,action_steps=2")])
+    assert [(p.solver, p.action_steps) for p in points] == [
+        ("ddpm", 8), ("ddim", 8), ("dpmsolver++", 8), ("ddpm", 2), ("ddim", 2), ("dpmsolver++", 2),
+    ]  # fmt: skip
+    assert all(p.falcon["max_scored"] == 2 for p in points[:3]) and all(p.falcon["recent_only"] for p in points[3:])
+    assert points[0].falcon["epsilon"] == policy.recommended_falcon()["ddpm"]["epsilon"]
+    assert "max_scored=2" in points[0].label
+    assert len({p.label for p in points + grid(policy)}) == len(points) + len(grid(policy))  # all distinct
+    for text, words in (("speed=2", "KEY one of"), ("max_scored=-1", "max_scored must be >= 0"), ("", "at least one")):
+        with pytest.raises(typer.BadParameter, match=words):
+            variant_points(policy, [parse_variant(text)])

@@ -85,6 +85,60 @@ class Point:
         )  # fmt: skip
 
 
+def parse_variant(text: str) -> dict[str, Any]:
+    """A Falcon variant for the frontier: ``KEY=VALUE[,KEY=VALUE]`` over ``FalconConfig``'s fields and
+    ``action_steps`` (booleans ``true``/``false``, numbers as numbers); a one-line error otherwise.
+
+    >>> parse_variant("max_scored=2,recent_only=true,action_steps=2")
+    {'max_scored': 2, 'recent_only': True, 'action_steps': 2}
+    """
+    from dataclasses import fields
+
+    from wrappers import FalconConfig
+
+    known = {f.name for f in fields(FalconConfig)} | {"action_steps"}
+    out: dict[str, Any] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, eq, raw = item.partition("=")
+        if not eq or key not in known:
+            raise typer.BadParameter(
+                f"--variant takes KEY=VALUE with KEY one of {', '.join(sorted(known))}; got {item!r}"
+            )
+        low = raw.strip().lower()
+        value: Any = low == "true" if low in ("true", "false") else raw.strip()
+        if isinstance(value, str):
+            try:
+                value = int(value)
+            except ValueError:
+                try:
+                    value = float(value)
+                except ValueError:
+                    pass
+        out[key] = value
+    if not out:
+        raise typer.BadParameter(f"--variant needs at least one KEY=VALUE, got {text!r}")
+    return out
+
+
+def variant_points(policy: Any, variants: list[dict[str, Any]]) -> list[Point]:
+    """Falcon on each base solver with the recommended parameters and one variant's changes (issue 18's levers),
+    labelled by the variant; ``action_steps`` in a variant sets the point's T_a."""
+    from wrappers import FalconConfig
+
+    points = []
+    for variant in variants:
+        changes = {k: v for k, v in variant.items() if k != "action_steps"}
+        ta = int(variant.get("action_steps", policy.action_steps))
+        name = ",".join(f"{k}={v}" for k, v in variant.items())
+        for solver, n in FALCON_BASES:
+            try:
+                params = FalconConfig(**{**falcon_params(policy, solver, {}), **changes}).to_dict()
+            except ValueError as e:
+                raise typer.BadParameter(f"--variant {name}: {e}") from None
+            points.append(Point("Falcon", solver, n, ta, params, setting=name))
+    return points
+
+
 def grid(policy: Any, smoke: bool = False) -> list[Point]:
     """Every point of one checkpoint's frontier: plain solvers at many steps (and plain DDIM at the replanning T_a),
     Falcon at the recommended, a looser and a tighter epsilon on each base solver, the warm start at 2, 4 and 8 steps
@@ -215,6 +269,10 @@ def frontier(
     smoke: bool = typer.Option(
         False, help="A few points, 2 episodes of 24 steps (3 confirmed), in one process: checks the pipeline."
     ),
+    variant: Annotated[
+        list[str] | None,
+        typer.Option(help="More Falcon points, on each base solver: KEY=VALUE,... (e.g. max_scored=2). Repeatable."),
+    ] = None,
 ) -> None:
     """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
     use_backend(backend, address)
@@ -227,15 +285,17 @@ def frontier(
     if smoke:
         episodes, confirm, workers, threads = SMOKE_EPISODES, SMOKE_EPISODES + 1, 1, threads or 1
     extra = smoke_extra(SMOKE_HORIZON if smoke else None, protocol)
+    variants = [parse_variant(v) for v in variant or []]
     command = " ".join(
         ["falcon bench frontier", *envs, f"--episodes {episodes}", f"--confirm {confirm}", f"--seed {seed}"]
         + ([f"--protocol {protocol}"] if protocol != "success" else [])
+        + [f"--variant {v}" for v in variant or []]
         + summary_options(out, summaries, md, workers, threads, smoke)
     )
     for env in envs:
         ckpt = bundled(env)
         policy = load_checked(env, ckpt)
-        points = grid(policy, smoke)
+        points = grid(policy, smoke) + variant_points(policy, variants)
         opts = {"extra": extra, "workers": workers, "threads": threads, "log": out / f"frontier_{slug(env)}.jsonl"}
         first = list(range(seed, seed + episodes))
         rows = run_points(env, ckpt, points, {p.label: first for p in points}, opts)

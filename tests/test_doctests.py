@@ -33,6 +33,12 @@ MODULES = [
     "falcon_cli.bench.report",
     "falcon_cli.bench.frontier",
     "falcon_cli.bench.protocol",
+    "falcon_cli.eval_command",
+    "falcon_cli.tune.paired",
+    "falcon_cli.tune.space",
+    "falcon_cli.tune.record",
+    "falcon_cli.tune.command",
+    "envs.rendering",
 ]
 
 

@@ -4,12 +4,15 @@ A configuration is a frontier ``Point`` (``falcon_cli.bench.frontier``): base so
 parameters or none. Optuna suggests one per trial (``suggest``); ``params_of`` turns a known configuration (the
 reference, the checkpoint's hand-tuned Falcon) back into the trial parameters that name it, so it can be enqueued
 and the search starts from what a user has today. Falcon's delta, kappa and distance stay at the checkpoint's
-recommended values (the paper's defaults); epsilon, k_min, shift, buffer_size and score_stride are searched.
+recommended values (the paper's defaults); epsilon, k_min, shift, buffer_size, score_stride and the CPU-aware
+``max_scored`` and ``recent_only`` are searched.
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+from wrappers.falcon import FalconConfig
 
 from ..bench.frontier import PLAIN_STEPS, Point, replan_steps
 
@@ -17,6 +20,7 @@ EPSILON = (0.005, 1.0)  # log-uniform
 K_MIN_STEP = 10
 BUFFER_SIZES = (10, 50, 200)
 SCORE_STRIDES = (1, 2)
+MAX_SCORED = (0, 2, 4, 8)  # 0: every eligible latent (the CPU-aware cap of the scoring call otherwise)
 SOLVERS = tuple(PLAIN_STEPS)
 
 
@@ -61,7 +65,9 @@ def suggest(trial: Any, recommended: dict[str, dict], action_steps: int, train_s
     params["shift"] = trial.suggest_categorical("shift", (False, True))
     params["buffer_size"] = trial.suggest_categorical("buffer_size", BUFFER_SIZES)
     params["score_stride"] = trial.suggest_categorical("score_stride", SCORE_STRIDES)
-    return Point("Falcon", solver, steps, ta, params, setting="tuned")
+    params["max_scored"] = trial.suggest_categorical("max_scored", MAX_SCORED)
+    params["recent_only"] = trial.suggest_categorical("recent_only", (False, True))
+    return Point("Falcon", solver, steps, ta, FalconConfig(**params).to_dict(), setting="tuned")
 
 
 def params_of(point: Point) -> dict[str, Any]:
@@ -77,8 +83,9 @@ def params_of(point: Point) -> dict[str, Any]:
         "falcon": point.falcon is not None,
     }
     if point.falcon is not None:
-        for k in ("epsilon", "k_min", "shift", "buffer_size", "score_stride"):
-            out[k] = point.falcon[k]
+        f = FalconConfig(**point.falcon)
+        for k in ("epsilon", "k_min", "shift", "buffer_size", "score_stride", "max_scored", "recent_only"):
+            out[k] = getattr(f, k)
     return out
 
 
@@ -99,4 +106,5 @@ def in_space(point: Point, action_steps: int, train_steps: int) -> bool:
         and f["k_min"] in k_min_choices(train_steps)
         and f["buffer_size"] in BUFFER_SIZES
         and f.get("score_stride", 1) in SCORE_STRIDES
+        and f.get("max_scored", 0) in MAX_SCORED
     )

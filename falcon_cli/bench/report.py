@@ -253,7 +253,46 @@ def protocol_markdown(summaries: list[dict]) -> list[str]:
                 f"{s['success_agrees']}/{n}",
             ]) + " |"
         )  # fmt: skip
-    return lines
+    return [*lines, "", protocol_verdict(summaries)]
+
+
+def protocol_verdict(summaries: list[dict], tol: float = 0.05) -> str:
+    """In words, computed from the rows: where the paper's protocol moves our speedup, and how much of the gap to
+    the paper's figure it closes.
+
+    >>> row = lambda env, ours, theirs, paper: {"env": env, "paper_speedup": paper, "gap_explained": None if paper
+    ...     is None else (theirs - ours) / (paper - ours), "rows": {"success": {"speedup": ours},
+    ...     "paper": {"speedup": theirs, "after_success": {"reuse_rate": 0.1, "before_nfe_mean": 1, "nfe_mean": 2}}}}
+    >>> protocol_verdict([row("a", 2.0, 1.5, 4.0), row("b", 2.0, 2.02, None), row("c", 1.0, 1.5, 2.0)])[:96]
+    "Over the paper's horizon our NFE speedup falls on 1 of 3 tasks (a), rises on 1 (c), stays within"
+    """
+
+    def delta(s: dict) -> float:
+        return s["rows"]["paper"]["speedup"] - s["rows"]["success"]["speedup"]
+
+    falls = [s["env"] for s in summaries if delta(s) < -tol]
+    rises = [s["env"] for s in summaries if delta(s) > tol]
+    same = [s["env"] for s in summaries if abs(delta(s)) <= tol]
+    with_paper = [s for s in summaries if s["gap_explained"] is not None]
+    closes = [f"{s['env']} {s['gap_explained']:.0%}" for s in with_paper if s["gap_explained"] > 0]
+    text = (
+        f"Over the paper's horizon our NFE speedup falls on {len(falls)} of {len(summaries)} tasks"
+        + (f" ({', '.join(falls)})" if falls else "")
+        + f", rises on {len(rises)}" + (f" ({', '.join(rises)})" if rises else "")
+        + f", stays within {tol:g}x on {len(same)}" + (f" ({', '.join(same)})" if same else "")
+        + f". Of the {len(with_paper)} tasks below the paper's figure, the protocol closes part of the gap on "
+        + f"{len(closes)}" + (f" ({', '.join(closes)})" if closes else "")
+        + "; the rest of the gap is not the protocol."
+    )  # fmt: skip
+    if falls:
+        after = [s["rows"]["paper"]["after_success"] for s in summaries if s["env"] in falls]
+        dearer = sum(a["nfe_mean"] is not None and a["nfe_mean"] > a["before_nfe_mean"] for a in after)
+        text += (
+            f" Where it falls, the decisions after success cost more NFE than those before on {dearer} of "
+            f"{len(falls)} tasks (columns 'their NFE (reuse)' and 'NFE before success'); our reading: past success "
+            "the policy leaves the distribution of its demos (which end soon after success) and reuse fails more."
+        )
+    return text
 
 
 def render_committed(text: str, summaries: Path, assets: str = "benchmarks/") -> str:

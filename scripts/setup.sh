@@ -9,7 +9,9 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[all]"
+# setuptools' note on editable installs (a same-named folder in the working directory could shadow the package:
+# `envs` checks for exactly that at import) is a UserWarning of the build backend; it is silenced here, nothing else.
+PYTHONWARNINGS="ignore::UserWarning" .venv/bin/python -m pip install -q -e ".[all]"
 .venv/bin/python -c "import torch; assert torch.__version__.startswith('2.13.0'), torch.__version__; print('torch', torch.__version__)"
 # A small second environment with pymunk 6, the physics of Diffusion Policy's PushT data, for tests/test_pymunk6.py
 # (envs.pusht runs on pymunk 6 and 7; this one holds only what envs.pusht needs: no torch).

@@ -30,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .rendering import check_render_mode, headless_gl
+from .rendering import prepare_render
 from .task_spec import TaskSpec
 
 CONTROL_HZ = 80  # metaworld: frame_skip 5 x 2.5 ms
@@ -86,17 +86,13 @@ class MetaWorldEnv(gym.Env):
         render_size: int = 256,
         render_camera: str = "corner",
     ) -> None:
-        check_render_mode(f"MetaWorld {task}", render_mode)
+        prepare_render(f"MetaWorld {task}", render_mode, render_size)
         if max_steps < 1:
             raise ValueError(f"max_steps must be positive, got {max_steps}")
-        if render_size < 1:
-            raise ValueError(f"render_size must be positive, got {render_size}")
         self.render_mode = render_mode
         render = {}
         if render_mode is not None:
-            headless_gl()
-            render = {"render_mode": render_mode, "camera_name": render_camera, "width": render_size}
-            render["height"] = render_size
+            render = dict(render_mode=render_mode, camera_name=render_camera, width=render_size, height=render_size)
         self.task = task
         self.terminate_on_success = terminate_on_success
         self.max_steps = max_steps

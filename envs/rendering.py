@@ -24,6 +24,21 @@ def headless_gl() -> str:
     return os.environ.setdefault("MUJOCO_GL", DEFAULT_GL)
 
 
+def prepare_render(env: str, render_mode: str | None, render_size: int) -> None:
+    """A MuJoCo env's render options checked (mode, size), and the headless backend chosen when it will render.
+
+    >>> prepare_render("falcon/Lift-v0", None, 0)
+    Traceback (most recent call last):
+    ...
+    ValueError: render_size must be positive, got 0
+    """
+    check_render_mode(env, render_mode)
+    if render_size < 1:
+        raise ValueError(f"render_size must be positive, got {render_size}")
+    if render_mode is not None:
+        headless_gl()
+
+
 def check_render_mode(env: str, render_mode: str | None, supported: tuple[str, ...] = ("rgb_array",)) -> None:
     """Refuse a render mode the env does not have, naming the ones it has.
 

@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .rendering import check_render_mode, headless_gl
+from .rendering import prepare_render
 from .task_spec import TaskSpec
 
 CONTROL_HZ = 20
@@ -140,12 +140,8 @@ class RoboMimicEnv(gym.Env):
         render_size: int = 256,
         render_camera: str = "agentview",
     ) -> None:
-        check_render_mode(f"RoboMimic {task}", render_mode)
-        if render_size < 1:
-            raise ValueError(f"render_size must be positive, got {render_size}")
+        prepare_render(f"RoboMimic {task}", render_mode, render_size)
         self.render_mode, self.render_size, self.render_camera = render_mode, render_size, render_camera
-        if render_mode is not None:
-            headless_gl()
         if task not in SUITE_TASKS:
             raise ValueError(f"unknown RoboMimic task {task!r}; choose from {sorted(SUITE_TASKS)}")
         self.task, self.task_spec = task, SUITE_TASKS[task]

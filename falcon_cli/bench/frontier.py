@@ -104,17 +104,11 @@ def parse_variant(text: str) -> dict[str, Any]:
             raise typer.BadParameter(
                 f"--variant takes KEY=VALUE with KEY one of {', '.join(sorted(known))}; got {item!r}"
             )
-        low = raw.strip().lower()
-        value: Any = low == "true" if low in ("true", "false") else raw.strip()
-        if isinstance(value, str):
-            try:
-                value = int(value)
-            except ValueError:
-                try:
-                    value = float(value)
-                except ValueError:
-                    pass
-        out[key] = value
+        raw = raw.strip()
+        try:
+            out[key] = json.loads(raw.lower() if raw.lower() in ("true", "false") else raw)
+        except ValueError:
+            out[key] = raw
     if not out:
         raise typer.BadParameter(f"--variant needs at least one KEY=VALUE, got {text!r}")
     return out

@@ -173,8 +173,7 @@ def tune(
     if best is None:
         console.print("no configuration kept the reference's success on every rung: nothing to write")
         return
-    p = best["point"]
-    winner = Point(p["kind"], p["solver"], p["steps"], p["action_steps"], p["falcon"], p["warm"], p["setting"])
+    winner = Point(**best["point"])
     s = best["last_rung"]["summary"]
     console.print(
         f"winner: {winner.label}: success {s['success_rate']:.0%} (reference {ref_summary['success_rate']:.0%})"

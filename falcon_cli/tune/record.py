@@ -10,6 +10,7 @@ winning configuration (``tuned_defaults``).
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +28,7 @@ def best_of(config: dict[str, Any]) -> Point | None:
     best = (config.get("tuning") or {}).get("best")
     if not best:
         return None
-    return Point(
-        best["kind"], best["solver"], int(best["steps"]), int(best["action_steps"]), best.get("falcon"),
-        setting=best.get("setting", ""),
-    )  # fmt: skip
+    return Point(**best)
 
 
 def write_tuning(ckpt: Path, best: Point, record: dict[str, Any]) -> Path:
@@ -41,11 +39,7 @@ def write_tuning(ckpt: Path, best: Point, record: dict[str, Any]) -> Path:
     if not path.is_file():
         raise CheckpointError(f"--write needs one of our checkpoint directories (config.json + weights); got {ckpt}")
     config = json.loads(path.read_text())
-    best_d = {
-        "kind": best.kind, "solver": best.solver, "steps": best.steps, "action_steps": best.action_steps,
-        "falcon": best.falcon, "setting": best.setting,
-    }  # fmt: skip
-    config["tuning"] = {"best": best_d, **record}
+    config["tuning"] = {"best": asdict(best), **record}
     if best.falcon is not None:
         config.setdefault("falcon", {})[best.solver] = dict(best.falcon)
     path.write_text(json.dumps(config, indent=1) + "\n")

@@ -17,10 +17,10 @@ def test_bench_smoke_runs_five_arms_and_writes_the_reports(tmp_path):
     rec = res[res["recommended"]]["summary"]
     k = res["equal_nfe_steps"]
     assert k == math.ceil(rec["nfe_mean"])
-    assert res["plain"]["summary"]["nfe_mean"] == 16.0 and res["equal-NFE"]["summary"]["nfe_mean"] == k
+    assert res["plain"]["summary"]["nfe_mean"] == 8.0 and res["equal-NFE"]["summary"]["nfe_mean"] == k
     assert res["Falcon"]["spec"]["falcon"]["shift"] is False and res["Falcon shift"]["spec"]["falcon"]["shift"]
     warm = json.loads((out / "bench_pusht.episodes.jsonl").read_text().splitlines()[-1])["episode"]
-    assert [d["nfe"] for d in warm["decisions"]] == [16] + [k] * (len(warm["decisions"]) - 1)
+    assert [d["nfe"] for d in warm["decisions"]] == [8] + [k] * (len(warm["decisions"]) - 1)
     md = (out / "BENCHMARKS.md").read_text()
     assert "`falcon bench pusht --episodes 2" in md and "--smoke`" in md and "| warm start" in md and "Checks:" in md
     assert (out / "bench_pusht.png").stat().st_size > 10_000

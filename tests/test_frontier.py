@@ -19,7 +19,9 @@ from falcon_cli.bench.frontier import (
 )
 from falcon_cli.bench.report import (
     blocks,
+    frontier_overview,
     protocol_markdown,
+    render_frontier_overview,
     render_committed,
     upsert_block,
     write_markdown,
@@ -82,6 +84,31 @@ def test_verdicts_per_measure_and_the_points_to_confirm():
     assert rows[4]["verdict"]["nfe"] == "on" and rows[4]["verdict"]["wall"] == "below"
 
 
+def test_the_overview_tallies_every_env_and_sits_before_their_sections():
+    rows = _rows()
+    for r in rows:
+        r["steps"] = int(r["label"].split("-")[1]) if r["kind"] == "plain" else 16
+    add_verdicts(rows)
+    flat = json.loads(json.dumps(rows))  # another env, where one plain step already succeeds every time
+    flat[0]["summary"].update(success_rate=1.0, success_ci95=list(wilson(20, 20)))
+    add_verdicts(flat)
+    summaries = [
+        {"env": "pusht", "rows": rows, "tally": {m: tally(rows, m) for m in MEASURES}, "episode_seconds": 7200},
+        {"env": "lift", "rows": flat, "tally": {m: tally(flat, m) for m in MEASURES}, "episode_seconds": 3600},
+    ]
+    lines = frontier_overview(summaries)
+    table = {line.split(" | ")[0].strip("| "): line for line in lines if line.startswith("| ")}
+    assert " | 1 / 1 / 1 | " in table["pusht"] and "| 90% | ddim-16 (2.00 NFE / step) |" in table["pusht"]
+    assert "falcon above: 100% (84%-100%), +30 points, 0.60 NFE / step (above)" in table["pusht"]
+    assert "| 100% | ddim-1 (0.12 NFE / step) |" in table["lift"] and table["lift"].endswith("| 1.0 |")
+    assert lines[-1].startswith("A Falcon or warm-start point is above the plain frontier on 1 of 2 envs")
+    assert lines[-1].endswith("success on 1 (lift): there the frontier leaves little room.")
+    md = upsert_block("# r\n", "frontier", "pusht", ["section"])
+    md = render_frontier_overview(md, summaries)
+    assert md.index("## Frontier: overview") < md.index("<!-- frontier:pusht -->")
+    assert render_frontier_overview(md, summaries) == md and render_frontier_overview("# r\n", []) == "# r\n"
+
+
 def test_the_grid_covers_plain_falcon_and_warm_start_at_two_replanning_rates():
     from checkpoints import bundled, load_policy
 
@@ -109,6 +136,7 @@ def test_frontier_smoke_writes_summary_plot_and_section(tmp_path):
     assert (out / "frontier_pusht.png").stat().st_size > 10_000
     md = (out / "BENCHMARKS.md").read_text()
     assert "## Frontier: pusht" in blocks(md, "frontier")["pusht"] and "| ddim-1 plain, T_a 8 | 3 |" in md
+    assert md.index("## Frontier: overview") < md.index("## Frontier: pusht")
     # the report keeps the section when `falcon bench` regenerates the rest of it
     report = {"command": "c", "date": "d", "machine": "m", "torch": "t", "threads": 1, "workers": 1, "seeds": [0]}
     write_markdown(out / "BENCHMARKS.md", {**report, "results": {}, "plots": {}})

@@ -14,10 +14,11 @@ from ..summary import summarize
 ARMS = ("plain", "Falcon", "Falcon shift", "equal-NFE", "warm start")
 
 # --smoke checks the pipeline, not the numbers: short episodes, run in this process on one torch thread (spawning
-# workers and loading the policy in them would cost more than the episodes), DDPM at 10 steps
+# workers and loading the policy in them would cost more than the episodes), DDPM at 10 steps and the other solvers
+# at 8 (network calls are most of a smoke run's time)
 SMOKE_EPISODES = 2
 SMOKE_HORIZON = 24
-SMOKE_STEPS = {"ddpm": 10}
+SMOKE_STEPS = {"ddpm": 10, "ddim": 8, "dpmsolver++": 8}
 
 
 def falcon_arms(policy, solver: str, n: int) -> tuple[RunSpec, RunSpec, bool]:

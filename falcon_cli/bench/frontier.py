@@ -273,7 +273,7 @@ def frontier(
     from checkpoints import bundled
 
     from .plots import plot_frontier
-    from .report import frontier_markdown, upsert_block
+    from .report import frontier_markdown, render_frontier_overview, upsert_block
 
     envs, summaries, md = summary_outputs(envs, out, summaries, md, smoke)
     if smoke:
@@ -316,7 +316,9 @@ def frontier(
         plot_frontier(path.with_suffix(".png"), summary)
         assets = Path(os.path.relpath(summaries.resolve(), md.parent.resolve())).as_posix() + "/"  # links from md
         text = md.read_text() if md.exists() else "# Falcon benchmarks\n"
-        md.write_text(upsert_block(text, "frontier", env, frontier_markdown(summary, assets)))
+        text = upsert_block(text, "frontier", env, frontier_markdown(summary, assets))
+        every = [json.loads(p.read_text()) for p in sorted(summaries.glob("frontier_*.json"))]
+        md.write_text(render_frontier_overview(text, every))
         t = summary["tally"]
         console.print(
             f"{env}: Falcon / warm-start points above / on / below the plain frontier: "

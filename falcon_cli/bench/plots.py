@@ -73,7 +73,8 @@ def plot_ablation(png: Path, env: str, solver: str, steps: int, param: str, rows
 
 def plot_frontier(path: Path, summary: dict) -> None:
     """Success vs NFE per env step and vs the agent's wall-clock per env step: plain points with the plain frontier
-    as a step line, Falcon and warm-start points on top, one colour per kind."""
+    as a step line, Falcon and warm-start points on top, one colour per kind; the points above or below the frontier
+    are labelled (those on it are many and would hide each other)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,8 +102,11 @@ def plot_frontier(path: Path, summary: dict) -> None:
                     fmt=marker, color=colour, ms=10 if kind == "Falcon" else 6, capsize=2, alpha=0.85,
                     label=kind if i == 0 else None,
                 )  # fmt: skip
-                if kind != "plain":
-                    ax.annotate(r["label"].split(",")[0], (s[key], s["success_rate"]), fontsize=5, alpha=0.7)
+                if kind != "plain" and r.get("verdict", {}).get(measure) in ("above", "below"):
+                    ax.annotate(  # only the points off the frontier: the table lists every point
+                        f"{r['label'].split(',')[0]}, T_a {r['action_steps']}", (s[key], s["success_rate"]),
+                        fontsize=6, alpha=0.8, xytext=(4, -8), textcoords="offset points",
+                    )  # fmt: skip
         ax.set_xscale("log")
         ax.set_xlabel("network calls per env step (log)" if measure == "nfe" else "agent ms per env step (log)")
         ax.grid(alpha=0.3)

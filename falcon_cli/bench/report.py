@@ -141,9 +141,10 @@ def _block(kind: str, env: str) -> re.Pattern:
     return re.compile(rf"<!-- {kind}:{re.escape(env)} -->\n.*?<!-- /{kind}:{re.escape(env)} -->\n?", re.S)
 
 
-def upsert_block(text: str, kind: str, env: str, lines: list[str]) -> str:
-    r"""``text`` with the block ``<!-- kind:env -->`` ... ``<!-- /kind:env -->`` replaced by ``lines`` (appended at
-    the end when absent), so a generated section can be refreshed without regenerating the whole report.
+def upsert_block(text: str, kind: str, env: str, lines: list[str], before: str | None = None) -> str:
+    r"""``text`` with the block ``<!-- kind:env -->`` ... ``<!-- /kind:env -->`` replaced by ``lines`` (when absent:
+    inserted before the first ``before`` marker if there is one, else appended at the end), so a generated section
+    can be refreshed without regenerating the whole report.
 
     >>> text = upsert_block("# r\n", "frontier", "lift", ["new"])
     >>> text
@@ -154,6 +155,9 @@ def upsert_block(text: str, kind: str, env: str, lines: list[str]) -> str:
     block = f"<!-- {kind}:{env} -->\n" + "\n".join(lines) + f"\n<!-- /{kind}:{env} -->\n"
     if _block(kind, env).search(text):
         return _block(kind, env).sub(lambda m: block, text)
+    if before and before in text:
+        at = text.index(before)
+        return text[:at] + block + "\n" + text[at:]
     return text.rstrip("\n") + "\n\n" + block
 
 
@@ -163,7 +167,7 @@ def blocks(text: str, kind: str) -> dict[str, str]:
     return {m.group(1): m.group(0) for m in pat.finditer(text)}
 
 
-KEPT_BLOCKS = ("protocol", "frontier")
+KEPT_BLOCKS = ("protocol", "frontiers", "frontier")
 
 FRONTIER_HEADER = [
     "point",
@@ -210,6 +214,100 @@ def frontier_markdown(summary: dict, assets: str = "") -> list[str]:
             f"{s['latency_ms_p95']:.0f} | {s['reuse_rate']:.0%} | {r['verdict']['nfe']} | {r['verdict']['wall']} |"
         )
     return lines
+
+
+def frontier_overview(summaries: list[dict]) -> list[str]:
+    """The frontier across envs, one row each, computed from the envs' summaries: the tallies, where the plain
+    frontier tops out and how cheaply, the best Falcon and warm-start points against it, and the run's cost."""
+    if not summaries:
+        return []
+    head = ["env", "points", "above / on / below, NFE", "above / on / below, wall", "best plain success"]
+    head += ["cheapest plain point at it", "best Falcon point", "best warm-start point", "episode hours"]
+    lines = [
+        "## Frontier: overview",
+        "",
+        "Every env's frontier in one table, computed from `benchmarks/frontier_ENV.json` (the sections below have "
+        "every point). Best plain success: the highest success of any plain point; the cheapest plain point at it: "
+        "the fewest network calls per env step that reach that success. Best Falcon / warm-start point: the one with "
+        "the largest margin over the plain frontier at its own NFE per env step (success - the frontier's success "
+        "there, in points), with its NFE per env step. Episode hours: the run's episodes summed over workers.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for s in summaries:
+        rows, t = s["rows"], s["tally"]
+        plain = [r for r in rows if r["kind"] == "plain"]
+        best = max(r["summary"]["success_rate"] for r in plain)
+        at_best = [r for r in plain if r["summary"]["success_rate"] >= best]
+        cheap = min(at_best, key=lambda r: r["summary"]["nfe_per_step"])
+        lines.append(
+            "| " + " | ".join([
+                s["env"],
+                str(len(rows)),
+                " / ".join(str(t["nfe"][k]) for k in ("above", "on", "below")),
+                " / ".join(str(t["wall"][k]) for k in ("above", "on", "below")),
+                f"{best:.0%}",
+                f"{cheap['label']} ({cheap['summary']['nfe_per_step']:.2f} NFE / step)",
+                best_point(rows, "Falcon"),
+                best_point(rows, "warm start"),
+                f"{s['episode_seconds'] / 3600:.1f}",
+            ]) + " |"
+        )  # fmt: skip
+    return [*lines, "", frontier_verdict(summaries)]
+
+
+def best_point(rows: list[dict], kind: str) -> str:
+    """The ``kind`` point with the largest margin over the plain frontier at its NFE per env step (the cheaper one
+    among equals), as the overview prints it; ``-`` when the run has none."""
+    from .frontier import frontier_success
+
+    pts = [r for r in rows if r["kind"] == kind]
+    if not pts:
+        return "-"
+    margin = {
+        r["label"]: r["summary"]["success_rate"] - frontier_success(rows, "nfe", r["summary"]["nfe_per_step"])
+        for r in pts
+    }
+    r = max(pts, key=lambda r: (margin[r["label"]], -r["summary"]["nfe_per_step"]))
+    return (
+        f"{r['label']}: {success_cell(r['summary'])}, {100 * margin[r['label']]:+.0f} points, "
+        f"{r['summary']['nfe_per_step']:.2f} NFE / step ({r['verdict']['nfe']})"
+    )
+
+
+def frontier_verdict(summaries: list[dict]) -> str:
+    """In words, computed from the tallies: on how many envs some Falcon or warm-start point is above the plain
+    frontier, by NFE and by wall-clock per env step, and where the plain frontier leaves no room.
+
+    >>> row = lambda env, nfe, wall, low: {"env": env, "tally": {"nfe": nfe, "wall": wall}, "rows": [{"kind":
+    ...     "plain", "steps": 1, "summary": {"success_rate": low}}, {"kind": "plain", "steps": 2, "summary":
+    ...     {"success_rate": 1.0}}]}
+    >>> text = frontier_verdict([row("a", {"above": 1}, {"above": 0}, 0.2), row("b", {"above": 0}, {"above": 0}, 1)])
+    >>> text[:86]
+    'A Falcon or warm-start point is above the plain frontier on 1 of 2 envs by NFE per env'
+    >>> text[-74:]
+    'the best plain success on 2 (a, b): there the frontier leaves little room.'
+    """
+    nfe = [s["env"] for s in summaries if s["tally"]["nfe"]["above"]]
+    wall = [s["env"] for s in summaries if s["tally"]["wall"]["above"]]
+
+    def few_steps_enough(s: dict) -> bool:
+        plain = [r for r in s["rows"] if r["kind"] == "plain"]
+        best = max(r["summary"]["success_rate"] for r in plain)
+        return any(r["steps"] <= 2 and r["summary"]["success_rate"] >= best for r in plain)
+
+    no_room = [s["env"] for s in summaries if few_steps_enough(s)]
+
+    def named(envs: list[str]) -> str:
+        return f" ({', '.join(envs)})" if envs else ""
+
+    return (
+        f"A Falcon or warm-start point is above the plain frontier on {len(nfe)} of {len(summaries)} envs by NFE per "
+        f"env step{named(nfe)} and on {len(wall)} by wall-clock per env step{named(wall)}. A plain solver at 1-2 steps "
+        f"per decision already reaches the best plain success on {len(no_room)}{named(no_room)}"
+        + (": there the frontier leaves little room." if no_room else ".")
+    )
 
 
 def protocol_markdown(summaries: list[dict]) -> list[str]:
@@ -305,10 +403,18 @@ def render_committed(text: str, summaries: Path, assets: str = "benchmarks/") ->
     protocols = [json.loads(p.read_text()) for p in sorted(summaries.glob("protocol_*.json"))]
     if protocols:
         text = upsert_block(text, "protocol", "all", protocol_markdown(protocols))
-    for path in sorted(summaries.glob("frontier_*.json")):
-        summary = json.loads(path.read_text())
+    frontiers = [json.loads(p.read_text()) for p in sorted(summaries.glob("frontier_*.json"))]
+    for summary in frontiers:
         text = upsert_block(text, "frontier", summary["env"], frontier_markdown(summary, assets))
-    return text
+    return render_frontier_overview(text, frontiers)
+
+
+def render_frontier_overview(text: str, frontiers: list[dict]) -> str:
+    """``text`` with the frontier overview (``<!-- frontiers:all -->``) rendered from these summaries, placed
+    before the first env's frontier section; unchanged when there are none."""
+    if not frontiers:
+        return text
+    return upsert_block(text, "frontiers", "all", frontier_overview(frontiers), before="<!-- frontier:")
 
 
 def ablation_markdown(ablations: list[dict], assets: str = "") -> list[str]:

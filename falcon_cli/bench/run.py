@@ -102,7 +102,8 @@ def run(
     backend: Backend = "local",
     address: Address = None,
     smoke: bool = typer.Option(
-        False, help="2 episodes of 24 steps per arm, DDPM at 10 steps, in one process: checks the pipeline only."
+        False,
+        help="2 episodes of 24 steps per arm, DDPM-10, DDIM-8, DPM-Solver++-8, in one process: a pipeline check.",
     ),
     fresh: bool = typer.Option(False, help="Delete earlier episode logs instead of resuming from them."),
 ) -> None:

@@ -21,8 +21,8 @@ from falcon_cli.bench.report import (
     blocks,
     frontier_overview,
     protocol_markdown,
-    render_frontier_overview,
     render_committed,
+    render_frontier_overview,
     upsert_block,
     write_markdown,
 )
@@ -189,6 +189,14 @@ def test_variants_add_falcon_points_on_every_base_solver():
     assert points[0].falcon["epsilon"] == policy.recommended_falcon()["ddpm"]["epsilon"]
     assert "max_scored=2" in points[0].label
     assert len({p.label for p in points + grid(policy)}) == len(points) + len(grid(policy))  # all distinct
-    for text, words in (("speed=2", "KEY one of"), ("max_scored=-1", "max_scored must be >= 0"), ("", "at least one")):
+    few = variant_points(policy, [parse_variant("base=dpmsolver-4"), parse_variant("base=ddim-2,max_scored=1")])
+    assert [(p.solver, p.steps, p.label.split(" (")[0]) for p in few] == [
+        ("dpmsolver++", 4, "dpmsolver++-4 Falcon recommended"), ("ddim", 2, "ddim-2 Falcon max_scored=1"),
+    ]  # fmt: skip
+    assert few[0].falcon == {**policy.recommended_falcon()["dpmsolver++"], **few[0].falcon}
+    for text, words in (
+        ("speed=2", "KEY one of"), ("max_scored=-1", "max_scored must be >= 0"), ("", "at least one"),
+        ("base=ddim", "SOLVER-STEPS"), ("base=heun-4", "SOLVER-STEPS"),
+    ):  # fmt: skip
         with pytest.raises(typer.BadParameter, match=words):
             variant_points(policy, [parse_variant(text)])

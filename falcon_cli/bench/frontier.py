@@ -86,17 +86,19 @@ class Point:
 
 
 def parse_variant(text: str) -> dict[str, Any]:
-    """A Falcon variant for the frontier: ``KEY=VALUE[,KEY=VALUE]`` over ``FalconConfig``'s fields and
-    ``action_steps`` (booleans ``true``/``false``, numbers as numbers); a one-line error otherwise.
+    """A Falcon variant for the frontier: ``KEY=VALUE[,KEY=VALUE]`` over ``FalconConfig``'s fields, ``action_steps``
+    and ``base`` (booleans ``true``/``false``, numbers as numbers); a one-line error otherwise.
 
     >>> parse_variant("max_scored=2,recent_only=true,action_steps=2")
     {'max_scored': 2, 'recent_only': True, 'action_steps': 2}
+    >>> parse_variant("base=dpmsolver++-4")
+    {'base': ('dpmsolver++', 4)}
     """
     from dataclasses import fields
 
     from wrappers import FalconConfig
 
-    known = {f.name for f in fields(FalconConfig)} | {"action_steps"}
+    known = {f.name for f in fields(FalconConfig)} | {"action_steps", "base"}
     out: dict[str, Any] = {}
     for item in filter(None, (t.strip() for t in text.split(","))):
         key, eq, raw = item.partition("=")
@@ -111,20 +113,41 @@ def parse_variant(text: str) -> dict[str, Any]:
             out[key] = raw
     if not out:
         raise typer.BadParameter(f"--variant needs at least one KEY=VALUE, got {text!r}")
+    if "base" in out:
+        out["base"] = parse_base(str(out["base"]))
     return out
 
 
+def parse_base(text: str) -> tuple[str, int]:
+    """``base=SOLVER-STEPS`` of a variant: Falcon on that one base solver instead of on each of ``FALCON_BASES``
+    (issue 18's few-step bases, e.g. ``dpmsolver++-4``).
+
+    >>> parse_base("ddim-8"), parse_base("dpmsolver-4")
+    (('ddim', 8), ('dpmsolver++', 4))
+    """
+    from ..common import solver_key
+
+    name, _, steps = text.rpartition("-")
+    try:
+        key = solver_key(name)
+    except typer.BadParameter:
+        key = None
+    if key is None or not steps.isdigit() or int(steps) < 1:
+        raise typer.BadParameter(f"--variant base takes SOLVER-STEPS, e.g. dpmsolver++-4; got {text!r}")
+    return key, int(steps)
+
+
 def variant_points(policy: Any, variants: list[dict[str, Any]]) -> list[Point]:
-    """Falcon on each base solver with the recommended parameters and one variant's changes (issue 18's levers),
-    labelled by the variant; ``action_steps`` in a variant sets the point's T_a."""
+    """Falcon on each base solver (or the variant's ``base`` only) with the recommended parameters and one variant's
+    changes (issue 18's levers), labelled by the variant; ``action_steps`` in a variant sets the point's T_a."""
     from wrappers import FalconConfig
 
     points = []
     for variant in variants:
-        changes = {k: v for k, v in variant.items() if k != "action_steps"}
+        changes = {k: v for k, v in variant.items() if k not in ("action_steps", "base")}
         ta = int(variant.get("action_steps", policy.action_steps))
-        name = ",".join(f"{k}={v}" for k, v in variant.items())
-        for solver, n in FALCON_BASES:
+        name = ",".join(f"{k}={v}" for k, v in variant.items() if k != "base") or "recommended"
+        for solver, n in [variant["base"]] if "base" in variant else FALCON_BASES:
             try:
                 params = FalconConfig(**{**falcon_params(policy, solver, {}), **changes}).to_dict()
             except ValueError as e:
@@ -265,7 +288,10 @@ def frontier(
     ),
     variant: Annotated[
         list[str] | None,
-        typer.Option(help="More Falcon points, on each base solver: KEY=VALUE,... (e.g. max_scored=2). Repeatable."),
+        typer.Option(
+            help="More Falcon points, on each base solver: KEY=VALUE,... (e.g. max_scored=2; base=ddim-4: on that "
+            "base only). Repeatable."
+        ),
     ] = None,
 ) -> None:
     """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
@@ -289,7 +315,8 @@ def frontier(
     for env in envs:
         ckpt = bundled(env)
         policy = load_checked(env, ckpt)
-        points = grid(policy, smoke) + variant_points(policy, variants)
+        points = grid(policy, smoke)
+        points += [p for p in variant_points(policy, variants) if p.label not in {q.label for q in points}]
         opts = {"extra": extra, "workers": workers, "threads": threads, "log": out / f"frontier_{slug(env)}.jsonl"}
         first = list(range(seed, seed + episodes))
         rows = run_points(env, ckpt, points, {p.label: first for p in points}, opts)

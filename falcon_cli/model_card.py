@@ -233,10 +233,21 @@ def overview_table(scores_by_env: dict[str, dict], papers: dict[str, float]) -> 
     return lines
 
 
-def render_readme(readme: str, scores_by_env: dict[str, dict]) -> str:
-    """``readme`` with its ``<!-- results:overview -->`` block rendered from the committed summaries."""
+def render_readme(readme: str, scores_by_env: dict[str, dict], frontiers: list[dict] | None = None) -> str:
+    """``readme`` with its ``<!-- results:overview -->`` block rendered from the committed scores and its
+    ``<!-- results:frontier -->`` block (where it has one) from the committed frontier summaries."""
     body = "\n".join(overview_table(scores_by_env, _papers(scores_by_env))) + "\n"
-    return _block("results", "overview").sub(lambda m: m.group(1) + body + m.group(3), readme)
+    readme = _block("results", "overview").sub(lambda m: m.group(1) + body + m.group(3), readme)
+    if frontiers:
+        from .bench.report import frontier_verdict
+
+        envs = ", ".join(s["env"] for s in frontiers)
+        text = (
+            f"Against every plain solver configuration at the same compute per env step (the compute frontier, "
+            f"measured so far on {envs}; `BENCHMARKS.md`): {frontier_verdict(frontiers)}\n"
+        )
+        readme = _block("results", "frontier").sub(lambda m: m.group(1) + text + m.group(3), readme)
+    return readme
 
 
 def _block(kind: str, env: str) -> re.Pattern:
@@ -330,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     for env in missing:
         print(f"{env}: no <!-- scores:{env} --> block in {CARD.name}; its table stays as written", file=sys.stderr)
     readme = README.read_text()
-    new_readme = render_readme(readme, scores)
+    frontiers = [json.loads(p.read_text()) for p in sorted((BENCHMARKS.parent / "benchmarks").glob("frontier_*.json"))]
+    new_readme = render_readme(readme, scores, frontiers)
     from .bench.report import render_committed
 
     bench = BENCHMARKS.read_text()

@@ -74,7 +74,11 @@ def test_the_committed_card_is_rendered_from_the_committed_summaries():
     new, _ = render_card(card, scores)
     assert new == card
     readme = README.read_text()
-    assert "<!-- results:overview -->" in readme and render_readme(readme, scores) == readme
+    frontiers = [json.loads(p.read_text()) for p in sorted((README.parent / "benchmarks").glob("frontier_*.json"))]
+    assert "<!-- results:overview -->" in readme and render_readme(readme, scores, frontiers) == readme
+    if frontiers:  # the README's frontier sentence names every env measured
+        block = readme.split("<!-- results:frontier -->")[1].split("<!-- /results:frontier -->")[0]
+        assert all(s["env"] in block for s in frontiers) and "above the plain frontier on" in block
     for env, s in scores.items():
         assert s["env"] == env and s["rows"] and json.dumps(s)  # well-formed
 

@@ -10,8 +10,12 @@ WORKERS=${WORKERS:-2}
 THREADS=${THREADS:-1}
 OUT=results/levers
 mkdir -p "$OUT"
+# On every base (DDPM-100, DDIM-16, DPM-Solver++-16): the smaller scoring calls and replanning. On few-step bases only
+# (Lift's test-seed frontier: plain 2-step solvers already succeed, so reuse must pay below 16 steps to count).
 V=(--variant max_scored=2 --variant max_scored=4 --variant recent_only=true --variant recent_only=true,max_scored=2
-   --variant action_steps=2 --variant action_steps=2,recent_only=true,max_scored=2)
+   --variant action_steps=2 --variant action_steps=2,recent_only=true,max_scored=2
+   --variant base=dpmsolver++-4 --variant base=dpmsolver++-8 --variant base=dpmsolver++-8,max_scored=2
+   --variant base=ddim-8,max_scored=2)
 for env in $ENVS; do
   .venv/bin/falcon bench frontier "$env" --seed 200000 "${V[@]}" --out "$OUT" --summaries "$OUT" --md "$OUT/LEVERS.md" \
     --workers "$WORKERS" --threads "$THREADS"

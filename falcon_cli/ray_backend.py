@@ -12,8 +12,9 @@ back as an error naming its seed (``EpisodeError``), not as a hang; after Ctrl-C
 finished episode and ``--resume`` finishes the run.
 
 Where: ``--address`` (default ``RAY_ADDRESS``, else a local instance that ``ray.init()`` starts). The headless GL
-backend (``MUJOCO_GL``) and the thread count go to the workers through Ray's runtime environment; on a local
-instance the workers also import this same source tree (``PYTHONPATH``).
+backend (``MUJOCO_GL``) and the thread count go to each actor when it is made (``worker_env``); a local instance's
+workers also import this same source tree (``PYTHONPATH``, inherited from the driver). No Ray runtime environment:
+one would keep Ray from using the worker processes it starts ahead of time.
 """
 
 from __future__ import annotations
@@ -45,22 +46,28 @@ def start(address: str | None, threads: int) -> Any:
     ray = _ray()
     if not ray.is_initialized():
         address = address or os.environ.get("RAY_ADDRESS")
-        env_vars = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(threads)}
-        if address is None:  # a local instance: the workers import the driver's source tree
-            env_vars["PYTHONPATH"] = os.pathsep.join(
+        if address is None:  # a local instance inherits this environment: its workers import this source tree
+            os.environ["PYTHONPATH"] = os.pathsep.join(
                 p for p in (str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH")) if p
             )
-        ray.init(
-            address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-            runtime_env={"env_vars": env_vars},
-        )  # fmt: skip
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
     return ray
+
+
+def worker_env(threads: int) -> dict[str, str]:
+    """What each actor sets in its environment before it imports a simulator or torch runs: the headless GL
+    backend (the driver's ``MUJOCO_GL``, else EGL) and the thread count. Passed to the actors themselves rather
+    than as a Ray runtime environment, which would need worker processes of its own instead of the ones Ray starts
+    ahead of time."""
+    return {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": str(threads)}
 
 
 class _Episodes:
     """One Ray actor: runs episodes with ``runner.run_episode``, keeping its env and policies between them."""
 
-    def __init__(self) -> None:
+    def __init__(self, env_vars: dict[str, str]) -> None:
+        for key, value in env_vars.items():
+            os.environ.setdefault(key, value)  # a value the worker's host sets itself wins
         self.loaded: set[str] = set()
 
     def pid(self) -> int:
@@ -87,7 +94,8 @@ def _actors(ray: Any, workers: int, threads: int) -> list:
         for a in _STATE["actors"] or []:
             ray.kill(a)
         remote = ray.remote(_Episodes).options(num_cpus=threads, max_restarts=-1, max_task_retries=-1)
-        _STATE["actors"], _STATE["key"] = [remote.remote() for _ in range(workers)], key
+        env = worker_env(threads)
+        _STATE["actors"], _STATE["key"] = [remote.remote(env) for _ in range(workers)], key
     return _STATE["actors"]
 
 

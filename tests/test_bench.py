@@ -7,6 +7,8 @@ import math
 
 from cli_helpers import run_ok as _ok
 
+from falcon_cli.bench.arms import SMOKE_STEPS
+
 
 def test_bench_smoke_runs_five_arms_and_writes_the_reports(tmp_path):
     out = tmp_path / "bench"
@@ -16,11 +18,11 @@ def test_bench_smoke_runs_five_arms_and_writes_the_reports(tmp_path):
     assert set(res) >= {"plain", "Falcon", "Falcon shift", "equal-NFE", "warm start"}
     rec = res[res["recommended"]]["summary"]
     k = res["equal_nfe_steps"]
-    assert k == math.ceil(rec["nfe_mean"])
-    assert res["plain"]["summary"]["nfe_mean"] == 8.0 and res["equal-NFE"]["summary"]["nfe_mean"] == k
+    assert k == min(SMOKE_STEPS["ddim"], math.ceil(rec["nfe_mean"]))  # equal NFE, at most the plain steps
+    assert res["plain"]["summary"]["nfe_mean"] == SMOKE_STEPS["ddim"] and res["equal-NFE"]["summary"]["nfe_mean"] == k
     assert res["Falcon"]["spec"]["falcon"]["shift"] is False and res["Falcon shift"]["spec"]["falcon"]["shift"]
     warm = json.loads((out / "bench_pusht.episodes.jsonl").read_text().splitlines()[-1])["episode"]
-    assert [d["nfe"] for d in warm["decisions"]] == [8] + [k] * (len(warm["decisions"]) - 1)
+    assert [d["nfe"] for d in warm["decisions"]] == [SMOKE_STEPS["ddim"]] + [k] * (len(warm["decisions"]) - 1)
     md = (out / "BENCHMARKS.md").read_text()
     assert "`falcon bench pusht --episodes 2" in md and "--smoke`" in md and "| warm start" in md and "Checks:" in md
     assert (out / "bench_pusht.png").stat().st_size > 10_000

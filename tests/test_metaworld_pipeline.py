@@ -11,6 +11,7 @@ import pytest
 from cli_helpers import run_ok, runner
 
 from checkpoints import bundled, load_policy
+from falcon_cli.bench.arms import SMOKE_STEPS
 from falcon_cli.dataset import read_episodes
 from falcon_cli.main import app
 from falcon_cli.registry import METAWORLD_TASKS
@@ -83,7 +84,7 @@ def test_bench_smoke_on_a_bundled_metaworld_task(tmp_path):
     out = tmp_path / "bench"
     run_ok(["bench", f"metaworld/{TASK}", "--smoke", "--solvers", "ddim", "--out", str(out), "--workers", "1"])
     res = json.loads((out / "bench.json").read_text())["results"][f"metaworld/{TASK}"]["ddim"]
-    assert res["plain"]["summary"]["nfe_mean"] == 16.0
+    assert res["plain"]["summary"]["nfe_mean"] == SMOKE_STEPS["ddim"]
     assert res["equal-NFE"]["summary"]["nfe_mean"] == res["equal_nfe_steps"]
     assert (out / f"bench_metaworld-{TASK}.episodes.jsonl").exists() and (out / f"bench_metaworld-{TASK}.png").exists()
     assert f"## metaworld/{TASK}" in (out / "BENCHMARKS.md").read_text()

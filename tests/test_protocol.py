@@ -9,6 +9,7 @@ import numpy as np
 from cli_helpers import run_ok as _ok
 
 from checkpoints import bundled
+from falcon_cli.bench.arms import SMOKE_HORIZON, SMOKE_STEPS
 from falcon_cli.runner import RunSpec, run_episode
 
 DECISION = ("step", "nfe", "start_index", "source_step")
@@ -49,11 +50,12 @@ def test_protocol_command_smoke_writes_the_summary_and_its_section(tmp_path):
     out = tmp_path / "proto"
     _ok(["bench", "protocol", "pusht", "--smoke", "--solver", "ddim", "--out", str(out), "--workers", "1"])
     summary = json.loads((out / "protocol_pusht.json").read_text())
-    assert summary["success_agrees"] == 2 and summary["horizon"] == 24 and summary["steps"] == 16
-    assert set(summary["rows"]) == {"success", "paper"} and summary["rows"]["paper"]["decisions"] == 6
+    horizon, steps = SMOKE_HORIZON, SMOKE_STEPS["ddim"]
+    assert summary["success_agrees"] == 2 and summary["horizon"] == horizon and summary["steps"] == steps
+    assert set(summary["rows"]) == {"success", "paper"} and summary["rows"]["paper"]["decisions"] == 2 * horizon // 8
     assert "nfe_per_step" in summary["rows"]["paper"] and summary["command"].startswith("falcon bench protocol pusht")
     md = (out / "BENCHMARKS.md").read_text()
-    assert "<!-- protocol:all -->" in md and "## Paper protocol" in md and "| pusht | ddim-16 Falcon |" in md
+    assert "<!-- protocol:all -->" in md and "## Paper protocol" in md and f"| pusht | ddim-{steps} Falcon |" in md
 
 
 def test_eval_records_the_protocol(tmp_path):

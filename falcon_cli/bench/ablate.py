@@ -38,7 +38,9 @@ def ablate(
     threads: Threads = None,
     backend: Backend = "local",
     address: Address = None,
-    smoke: bool = typer.Option(False, help="2 episodes of 24 steps per value, in one process."),
+    smoke: bool = typer.Option(
+        False, help=f"{SMOKE_EPISODES} episodes of {SMOKE_HORIZON} steps per value, in one process."
+    ),
 ) -> None:
     """Score and NFE speedup against one Falcon parameter (the paper's ablations), or adaptive vs fixed starts."""
     use_backend(backend, address)

@@ -13,12 +13,18 @@ from ..summary import summarize
 
 ARMS = ("plain", "Falcon", "Falcon shift", "equal-NFE", "warm start")
 
-# --smoke checks the pipeline, not the numbers: short episodes, run in this process on one torch thread (spawning
-# workers and loading the policy in them would cost more than the episodes), DDPM at 10 steps and the other solvers
-# at 8 (network calls are most of a smoke run's time)
+# --smoke checks the pipeline, not the numbers: short episodes (16 steps: two decisions at T_a 8, so the second
+# reuses), run in this process on one torch thread (spawning workers and loading the policy in them would cost more
+# than the episodes), every solver at 4 steps. Simulator steps and network calls are most of a
+# smoke run's time (robosuite: 17 ms a step).
 SMOKE_EPISODES = 2
-SMOKE_HORIZON = 24
-SMOKE_STEPS = {"ddpm": 10, "ddim": 8, "dpmsolver++": 8}
+SMOKE_HORIZON = 16
+SMOKE_STEPS = {"ddpm": 4, "ddim": 4, "dpmsolver++": 4}
+SMOKE_TEXT = (
+    f"{SMOKE_EPISODES} episodes of {SMOKE_HORIZON} steps, "
+    + ", ".join(f"{k}-{v}" for k, v in SMOKE_STEPS.items())
+    + ", in one process: checks the pipeline"
+)
 
 
 def falcon_arms(policy, solver: str, n: int) -> tuple[RunSpec, RunSpec, bool]:

@@ -39,7 +39,10 @@ WARM_BASE = ("ddim", 16)
 WARM_STEPS = (2, 4, 8)
 REPLAN_PLAIN_STEPS = (1, 2, 4, 8)  # plain DDIM at the replanning T_a: separates replanning from the warm start
 MEASURES = {"nfe": "nfe_per_step", "wall": "policy_ms_per_step"}
-SMOKE = {"plain": {"ddim": (1, 2)}, "bases": (("ddim", 4),), "settings": ("recommended",), "warm": (2,)}
+SMOKE = {
+    "plain": {"ddim": (1, 2)}, "bases": (("ddim", 4),), "settings": ("recommended",), "warm": (2,),
+    "warm_base": ("ddim", 4),
+}  # fmt: skip
 
 
 def replan_steps(action_steps: int) -> int:
@@ -170,7 +173,7 @@ def grid(policy: Any, smoke: bool = False) -> list[Point]:
         for setting in SMOKE["settings"] if smoke else SETTINGS:
             params = {**rec, "epsilon": rec["epsilon"] * SETTINGS[setting]}
             points.append(Point("Falcon", solver, n, ta, params, setting=setting))
-    base, n = WARM_BASE
+    base, n = SMOKE["warm_base"] if smoke else WARM_BASE
     for k in SMOKE["warm"] if smoke else WARM_STEPS:
         for a in (ta, replan):
             points.append(Point("warm start", base, n, a, warm={"steps": k, "source": "chunk"}))
@@ -284,7 +287,10 @@ def frontier(
     backend: Backend = "local",
     address: Address = None,
     smoke: bool = typer.Option(
-        False, help="A few points, 2 episodes of 24 steps (3 confirmed), in one process: checks the pipeline."
+        False,
+        help=f"A few points, {SMOKE_EPISODES} episodes of {SMOKE_HORIZON} steps ({SMOKE_EPISODES + 1} confirmed), "
+        "in one process: "
+        "checks the pipeline.",
     ),
     variant: Annotated[
         list[str] | None,

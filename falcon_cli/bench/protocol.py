@@ -82,7 +82,10 @@ def protocol(
     backend: Backend = "local",
     address: Address = None,
     smoke: bool = typer.Option(
-        False, help="2 episodes with a 24-step horizon, DDPM at 10 steps, in one process: checks the pipeline."
+        False,
+        help=f"{SMOKE_EPISODES} episodes with a {SMOKE_HORIZON}-step horizon, DDPM at {SMOKE_STEPS['ddpm']} steps, "
+        "in one process: "
+        "checks the pipeline.",
     ),
 ) -> None:
     """The recommended Falcon arm in our protocol and the paper's, on the same seeds, beside the paper's speedup."""

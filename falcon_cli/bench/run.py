@@ -27,7 +27,7 @@ from ..options import Address, Backend, Protocol, Seed, Threads, Workers
 from ..registry import TEST_SEED_START, get_task
 from ..runner import use_backend
 from ..ui import console, progress_bar
-from .arms import ARMS, SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, run_solver
+from .arms import ARMS, SMOKE_EPISODES, SMOKE_HORIZON, SMOKE_STEPS, SMOKE_TEXT, run_solver
 from .plots import plot_env
 from .report import HEADER, checks, machine_description, row_cells, write_markdown
 
@@ -103,7 +103,7 @@ def run(
     address: Address = None,
     smoke: bool = typer.Option(
         False,
-        help="2 episodes of 24 steps per arm, DDPM-10, DDIM-8, DPM-Solver++-8, in one process: a pipeline check.",
+        help=f"Per arm {SMOKE_TEXT}.",
     ),
     fresh: bool = typer.Option(False, help="Delete earlier episode logs instead of resuming from them."),
 ) -> None:

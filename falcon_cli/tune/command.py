@@ -22,7 +22,7 @@ from ..registry import get_task
 from ..ui import console, progress_bar
 
 VALIDATION_SEED_START = 200000
-SMOKE = {"rungs": (1, 2), "trials": 3, "horizon": 24, "reference": "ddpm-10"}
+SMOKE = {"rungs": (1, 2), "trials": 3, "horizon": 16, "reference": "ddpm-10"}
 
 
 def parse_reference(text: str) -> tuple[str, int]:
@@ -74,7 +74,12 @@ def tune(
     backend: o.Backend = "local",
     address: o.Address = None,
     smoke: Annotated[
-        bool, typer.Option(help="3 trials on 1 then 2 seeds, 24-step episodes, in one process: checks the pipeline.")
+        bool,
+        typer.Option(
+            help=f"{SMOKE['trials']} trials on {SMOKE['rungs'][0]} then {SMOKE['rungs'][1]} seeds, "
+            f"{SMOKE['horizon']}-step episodes, "
+            "in one process: checks the pipeline."
+        ),
     ] = False,
 ) -> None:
     """Find the fastest sampler configuration (plain or Falcon) that keeps the reference's success."""

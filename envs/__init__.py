@@ -2,7 +2,8 @@
 
 Each env module declares its benchmark task(s) as a ``TaskSpec`` (ids, dims, horizons, success and score rules,
 expert, the paper's figures); this package registers the Gymnasium ids from them and ``task_spec(name)`` looks one
-up. It knows nothing of policies; simulators (pymunk, robosuite, metaworld) are imported when an env is made.
+up. It knows nothing of policies; simulators (pymunk, robosuite, metaworld, gymnasium-robotics) are imported when
+an env is made.
 
 Example::
 
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from . import blockpush, metaworld, pusht, robomimic
+from . import blockpush, kitchen, metaworld, pusht, robomimic
 from .task_spec import PolicyObservation, TaskSpec
 
 METAWORLD_PREFIX = "metaworld/"
@@ -23,7 +24,12 @@ METAWORLD_PREFIX = "metaworld/"
 
 def task_specs() -> dict[str, TaskSpec]:
     """Every task with a fixed name, by name (MetaWorld's are ``metaworld/TASK``: see ``task_spec``)."""
-    return {pusht.TASK.name: pusht.TASK, blockpush.TASK.name: blockpush.TASK, **robomimic.TASKS}
+    return {
+        pusht.TASK.name: pusht.TASK,
+        blockpush.TASK.name: blockpush.TASK,
+        **robomimic.TASKS,
+        kitchen.TASK.name: kitchen.TASK,
+    }
 
 
 def task_spec(name: str) -> TaskSpec:

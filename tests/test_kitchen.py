@@ -1,0 +1,88 @@
+"""falcon/Kitchen-v0: DP's 60-dim observation, the task bookkeeping behind p1-p4, seeding, the protocols."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
+from envs.kitchen import DEFAULT_TASKS, GOAL_OFFSET, kitchen_outcome
+
+pytest.importorskip("gymnasium_robotics")
+
+
+def _complete(env: gym.Env, *tasks: str) -> None:
+    """Put the named tasks' joints at their goals (privileged: the MuJoCo state)."""
+    import mujoco
+    from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
+
+    sim = env.unwrapped.sim
+    for task in tasks:
+        sim.data.qpos[OBS_ELEMENT_INDICES[task]] = OBS_ELEMENT_GOALS[task]
+    mujoco.mj_forward(sim.model, sim.data)
+
+
+def test_the_env_passes_gymnasiums_checker_and_has_the_kitchen_lowdim_layout():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("falcon/Kitchen-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=100000)
+    sim = env.unwrapped.sim
+    assert obs.shape == (60,) and env.action_space.shape == (9,) and info["completed"] == 0
+    assert np.abs(obs[:30] - sim.data.qpos[:30]).max() < 0.05  # joint positions, with the observation noise
+    goal = obs[GOAL_OFFSET:]
+    assert goal[22] == pytest.approx(-0.75) and goal[11] == pytest.approx(-0.88)  # microwave, bottom burner knob
+    assert np.count_nonzero(goal) == 1 + 5 + 2 + 2  # microwave 1, kettle 7 (two of its zeros), burner 2, light 2
+    assert env.spec.max_episode_steps == envs.task_spec("kitchen").max_steps == 280
+
+
+def test_tasks_are_counted_once_in_the_order_done_and_the_score_is_the_fraction():
+    task = envs.task_spec("kitchen")
+    env = gym.make(task.env_id)
+    env.reset(seed=100000)
+    _complete(env, "kettle")
+    rewards = []
+    obs, r, terminated, truncated, info = env.step(np.zeros(9, np.float32))
+    rewards.append(r)
+    assert r == pytest.approx(0.25) and info["tasks_completed"] == ["kettle"] and not terminated
+    _complete(env, "microwave")
+    for _ in range(2):  # done tasks stay done and are not rewarded again
+        obs, r, terminated, truncated, info = env.step(np.zeros(9, np.float32))
+        rewards.append(r)
+    assert rewards == [0.25, 0.25, 0.0] and info["tasks_completed"] == ["kettle", "microwave"]
+    assert task.score(rewards) == 0.5
+    assert kitchen_outcome(rewards, info) == {
+        "p1": True, "p2": True, "p3": False, "p4": False, "tasks": ["kettle", "microwave"],
+    }  # fmt: skip
+    _complete(env, *DEFAULT_TASKS)
+    obs, r, terminated, truncated, info = env.step(np.zeros(9, np.float32))
+    assert terminated and info["is_success"] and info["completed"] == 4 and r == pytest.approx(0.5)
+
+
+def test_the_paper_protocol_runs_the_full_horizon_past_success():
+    env = envs.task_spec("kitchen").make_env(protocol="paper")
+    env.reset(seed=100000)
+    _complete(env, *DEFAULT_TASKS)
+    obs, r, terminated, truncated, info = env.step(np.zeros(9, np.float32))
+    assert info["is_success"] and not terminated and not truncated
+
+
+def test_seeds_set_the_observation_noise_and_nothing_else():
+    env = gym.make("falcon/Kitchen-v0")
+    a, _ = env.reset(seed=100000)
+    state = env.unwrapped.sim.data.qpos.copy()
+    b, _ = env.reset(seed=100000)
+    c, _ = env.reset(seed=100001)
+    assert np.array_equal(a, b) and not np.array_equal(a, c) and np.abs(a - c).max() < 0.05
+    assert np.array_equal(state, env.unwrapped.sim.data.qpos)  # the same start state
+
+
+def test_bad_tasks_and_actions_are_refused_in_one_line():
+    with pytest.raises(ValueError, match="tasks must be distinct names from"):
+        gym.make("falcon/Kitchen-v0", tasks=["microwave", "oven door"])
+    env = gym.make("falcon/Kitchen-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="9 finite numbers"):
+        env.step(np.full(9, np.nan))

@@ -160,7 +160,8 @@ class KitchenEnv(gym.Env):
         state = raw["observation"]  # robot qpos 9, robot qvel 9, object qpos 21, object qvel 21
         return np.concatenate([state[:9], state[18:39], self._goal]).astype(np.float32)
 
-    def _info(self) -> dict[str, Any]:
+    def progress(self) -> dict[str, Any]:
+        """The tasks done so far (in the order done), how many, and whether that is all of them (``info``)."""
         done = list(self._done)
         return {"tasks_completed": done, "completed": len(done), "is_success": len(done) == len(self.tasks)}
 
@@ -171,7 +172,7 @@ class KitchenEnv(gym.Env):
         raw, _ = self._sim.reset(seed=int(seed))
         self._steps = 0
         self._done = []
-        return self._obs(raw), self._info()
+        return self._obs(raw), self.progress()
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float64)
@@ -181,7 +182,7 @@ class KitchenEnv(gym.Env):
         new = [t for t in info["step_task_completions"] if t not in self._done]
         self._done += new
         self._steps += 1
-        out = self._info()
+        out = self.progress()
         terminated = self.terminate_on_success and out["is_success"]
         truncated = not terminated and self._steps >= self.max_steps
         return self._obs(raw), len(new) / len(self.tasks), terminated, truncated, out
@@ -233,6 +234,8 @@ TASK = TaskSpec(
     # Diffusion Policy's runner ends an episode when all of its env's seven tasks are done, which its four-task
     # policies never reach: in the paper's protocol every episode runs the full 280 steps
     paper_env_kwargs={"terminate_on_success": False},
+    expert="envs.kitchen_expert:expert_episode",
+    expert_name="KitchenExpert (waypoints and IK, privileged state)",
     score=tasks_done,
     outcome=kitchen_outcome,
     success_name="p4",

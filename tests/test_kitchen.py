@@ -86,3 +86,23 @@ def test_bad_tasks_and_actions_are_refused_in_one_line():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="9 finite numbers"):
         env.step(np.full(9, np.nan))
+
+
+def test_the_expert_does_its_first_task_and_records_the_demo_layout():
+    """The scripted expert (waypoints and IK on the MuJoCo state) carries the kettle within its first 60 steps."""
+    from envs.kitchen_expert import EXPERT_ORDER, expert_episode
+
+    ep = expert_episode(100000, max_steps=60)
+    assert EXPERT_ORDER[0] == "kettle" and ep["tasks"][:1] == ["kettle"] and ep["completed"] >= 1
+    assert ep["obs"].shape == (60, 60) and ep["action"].shape == (60, 9) and not ep["success"]
+    assert np.abs(ep["action"]).max() <= 1.0 and ep["first_success"] == -1
+
+
+def test_the_expert_refuses_a_task_it_has_no_plan_for():
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import KitchenExpert
+
+    env = KitchenEnv(tasks=("microwave", "slide cabinet"))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="no plan for \\['slide cabinet'\\]"):
+        KitchenExpert(env)

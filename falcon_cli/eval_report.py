@@ -11,6 +11,7 @@ from rich.table import Table
 from .modes import bootstrap_jsd, permutation_p
 from .registry import get_task
 from .runner import RunSpec
+from .summary import progress_keys
 from .ui import console
 
 
@@ -48,8 +49,8 @@ def show(
         ("Falcon buffer memory", lambda sp, s: f"{s['buffer_kb_max']:.1f} KB"),
         ("peak RSS", lambda sp, s: f"{s['peak_rss_mb']:.0f} MB"),
     ]
-    if "p1" in rows[0][1]:
-        measures.insert(1, ("p1", lambda sp, s: f"{s['p1']:.0%}"))
+    for i, key in enumerate(k for k in progress_keys(rows[0][1]) if k != task.success_name):
+        measures.insert(1 + i, (key, lambda sp, s, key=key: f"{s[key]:.0%}"))  # p1 (, p2, p3) before success
     if task.modes:
         for i, label in enumerate(task.modes):
             measures.append(

@@ -20,6 +20,16 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def progress_keys(episode: dict) -> list[str]:
+    """The paper's partial-success rates an env's episodes carry: ``p1``, ``p2`` (BlockPush), ``p1``-``p4``
+    (Kitchen), in order.
+
+    >>> progress_keys({"p2": True, "p1": True, "seed": 0, "steps": 9})
+    ['p1', 'p2']
+    """
+    return sorted(k for k in episode if len(k) == 2 and k[0] == "p" and k[1].isdigit())
+
+
 def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()) -> dict:
     """Aggregate episode records: score, success with CI, NFE (denoise/scoring/total), latency, memory, modes."""
     decisions = [d for e in episodes for d in e["decisions"]]
@@ -57,7 +67,6 @@ def summarize(episodes: list[dict], full_steps: int, modes: tuple[str, ...] = ()
         "wall_s": float(sum(e["wall_s"] for e in episodes)),
         "buffer_kb_max": max(e["buffer_bytes"] for e in episodes) / 1024,
         "peak_rss_mb": max(e["max_rss_mb"] for e in episodes),
-        **({"p1": float(np.mean([e["p1"] for e in episodes]))} if "p1" in episodes[0] else {}),
-        **({"p2": float(np.mean([e["p2"] for e in episodes]))} if "p2" in episodes[0] else {}),
+        **{k: float(np.mean([e[k] for e in episodes])) for k in progress_keys(episodes[0])},
         **({"modes": mode_report([e.get("mode") for e in episodes], modes)} if modes else {}),
     }

@@ -192,13 +192,6 @@ def _site(sim: Any, name: str) -> np.ndarray:
     return sim.data.site_xpos[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, name)].copy()
 
 
-def _qpos(sim: Any, joint: str) -> float:
-    import mujoco
-
-    j = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-    return float(sim.data.qpos[sim.model.jnt_qposadr[j]])
-
-
 def microwave_plan(sim: Any) -> list[Waypoint]:
     """Grip the door's vertical handle from the front and swing it open along the handle's arc about the hinge."""
     import mujoco

@@ -101,7 +101,7 @@ def test_the_overview_tallies_every_env_and_sits_before_their_sections():
     assert " | 1 / 1 / 1 | " in table["pusht"] and "| 90% | ddim-16 (2.00 NFE / step) |" in table["pusht"]
     assert "falcon above: 100% (84%-100%), +30 points, 0.60 NFE / step (above)" in table["pusht"]
     assert "| 100% | ddim-1 (0.12 NFE / step) |" in table["lift"] and table["lift"].endswith("| 1.0 |")
-    assert lines[-1].startswith("A Falcon or warm-start point is above the plain frontier on 1 of 2 envs")
+    assert lines[-1].startswith("Falcon is above the plain frontier on 1 of 2 envs by NFE per env step (pusht)")
     assert lines[-1].endswith("success on 1 (lift): there the frontier leaves little room.")
     md = upsert_block("# r\n", "frontier", "pusht", ["section"])
     md = render_frontier_overview(md, summaries)

@@ -277,35 +277,43 @@ def best_point(rows: list[dict], kind: str) -> str:
 
 
 def frontier_verdict(summaries: list[dict]) -> str:
-    """In words, computed from the tallies: on how many envs some Falcon or warm-start point is above the plain
-    frontier, by NFE and by wall-clock per env step, and where the plain frontier leaves no room.
+    """In words, computed from the rows' verdicts: on which envs a Falcon point, and on which a warm-start point, is
+    above the plain frontier (by NFE and by wall-clock per env step), and where the plain frontier leaves no room.
 
-    >>> row = lambda env, nfe, wall, low: {"env": env, "tally": {"nfe": nfe, "wall": wall}, "rows": [{"kind":
-    ...     "plain", "steps": 1, "summary": {"success_rate": low}}, {"kind": "plain", "steps": 2, "summary":
-    ...     {"success_rate": 1.0}}]}
-    >>> text = frontier_verdict([row("a", {"above": 1}, {"above": 0}, 0.2), row("b", {"above": 0}, {"above": 0}, 1)])
-    >>> text[:86]
-    'A Falcon or warm-start point is above the plain frontier on 1 of 2 envs by NFE per env'
-    >>> text[-74:]
-    'the best plain success on 2 (a, b): there the frontier leaves little room.'
+    >>> row = lambda kind, nfe, wall: {"kind": kind, "steps": 16, "verdict": {"nfe": nfe, "wall": wall},
+    ...     "summary": {"success_rate": 0.9}}
+    >>> plain = lambda steps, success: {"kind": "plain", "steps": steps, "summary": {"success_rate": success}}
+    >>> a = {"env": "a", "rows": [plain(1, 0.2), plain(8, 1.0), row("Falcon", "on", "on"), row("warm start", "above",
+    ...     "on")]}
+    >>> b = {"env": "b", "rows": [plain(2, 1.0), row("Falcon", "above", "above")]}
+    >>> print(frontier_verdict([a, b]))
+    Falcon is above the plain frontier on 1 of 2 envs by NFE per env step (b) and on 1 by wall-clock (b); the warm
+    start on 1 by NFE (a) and on 0 by wall-clock. A plain solver at 1-2 steps per decision already reaches the best
+    plain success on 1 (b): there the frontier leaves little room.
     """
-    nfe = [s["env"] for s in summaries if s["tally"]["nfe"]["above"]]
-    wall = [s["env"] for s in summaries if s["tally"]["wall"]["above"]]
+
+    def above(kind: str, measure: str) -> list[str]:
+        return [
+            s["env"] for s in summaries
+            if any(r["kind"] == kind and r["verdict"][measure] == "above" for r in s["rows"])
+        ]  # fmt: skip
 
     def few_steps_enough(s: dict) -> bool:
         plain = [r for r in s["rows"] if r["kind"] == "plain"]
         best = max(r["summary"]["success_rate"] for r in plain)
         return any(r["steps"] <= 2 and r["summary"]["success_rate"] >= best for r in plain)
 
-    no_room = [s["env"] for s in summaries if few_steps_enough(s)]
-
     def named(envs: list[str]) -> str:
         return f" ({', '.join(envs)})" if envs else ""
 
+    no_room = [s["env"] for s in summaries if few_steps_enough(s)]
+    f_nfe, f_wall = above("Falcon", "nfe"), above("Falcon", "wall")
+    w_nfe, w_wall = above("warm start", "nfe"), above("warm start", "wall")
     return (
-        f"A Falcon or warm-start point is above the plain frontier on {len(nfe)} of {len(summaries)} envs by NFE per "
-        f"env step{named(nfe)} and on {len(wall)} by wall-clock per env step{named(wall)}. A plain solver at 1-2 steps "
-        f"per decision already reaches the best plain success on {len(no_room)}{named(no_room)}"
+        f"Falcon is above the plain frontier on {len(f_nfe)} of {len(summaries)} envs by NFE per env step"
+        f"{named(f_nfe)} and on {len(f_wall)} by wall-clock{named(f_wall)}; the warm start on {len(w_nfe)} by NFE"
+        f"{named(w_nfe)} and on {len(w_wall)} by wall-clock{named(w_wall)}. A plain solver at 1-2 steps per decision "
+        f"already reaches the best plain success on {len(no_room)}{named(no_room)}"
         + (": there the frontier leaves little room." if no_room else ".")
     )
 

@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from .demo_recorder import record_demo
@@ -343,22 +344,41 @@ class KitchenExpert:
         return next(self._actions).astype(np.float32)
 
 
-def expert_episode(seed: int, max_steps: int | None = None, extra_steps: int = 10) -> dict:
+class _Perturbed(gym.ActionWrapper):
+    """DART-style perturbation (Laskey et al. 2017): on a random ``prob`` of the steps a Gaussian of std ``std``
+    (action units) is added to the action the env executes; the demo records the expert's clean one."""
+
+    def __init__(self, env: gym.Env, std: float, prob: float, seed: int) -> None:
+        super().__init__(env)
+        self.std, self.prob = std, prob
+        self.rng = np.random.default_rng([seed, 7])  # its own stream: the env's stays as in the clean episode
+
+    def action(self, action: np.ndarray) -> np.ndarray:
+        if self.rng.random() < self.prob:
+            action = np.clip(action + self.rng.normal(0.0, self.std, action.shape), -1.0, 1.0)
+        return np.asarray(action, dtype=np.float32)
+
+
+def expert_episode(
+    seed: int, max_steps: int | None = None, extra_steps: int = 10, noise: float = 0.0, noise_prob: float = 0.3
+) -> dict:
     """One expert episode of the four kitchen-mixed tasks from ``reset(seed)``; its records.
 
     The episode ends ``extra_steps`` after all four tasks are done (short demos) or at ``max_steps`` (default: the
-    task's 280). Records, one row per env step with the observation before the action: ``obs`` [T, 60] and
-    ``action`` [T, 9] (float32); outcome: ``success`` (all four), ``completed`` and ``tasks`` (in the order done),
-    ``max_reward``, ``final_reward``, ``steps``, ``first_success`` (the step count when the last task was done, or
-    -1).
+    task's 280). With ``noise`` > 0 the executed action is perturbed on ``noise_prob`` of the steps (``_Perturbed``);
+    the expert, which reads the state every step, corrects, and the demo shows the correction. Records, one row per
+    env step with the observation before the action: ``obs`` [T, 60] and ``action`` [T, 9] (float32, the expert's);
+    outcome: ``success`` (all four), ``completed`` and ``tasks`` (in the order done), ``max_reward``,
+    ``final_reward``, ``steps``, ``first_success`` (the step count when the last task was done, or -1).
     """
     max_steps = MAX_STEPS if max_steps is None else max_steps
-    env = KitchenEnv(terminate_on_success=False, max_steps=max_steps)  # step on after success
+    kitchen = KitchenEnv(terminate_on_success=False, max_steps=max_steps)  # step on after success
+    env = _Perturbed(kitchen, noise, noise_prob, seed) if noise > 0 else kitchen
     try:
         obs, _ = env.reset(seed=seed)
-        expert = KitchenExpert(env)
+        expert = KitchenExpert(kitchen)
         out = record_demo(env, obs, expert.act, seed, max_steps, extra_steps)
-        done = env.progress()
+        done = kitchen.progress()
         return {**out, "completed": done["completed"], "tasks": done["tasks_completed"]}
     finally:
         env.close()

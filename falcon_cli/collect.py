@@ -28,8 +28,9 @@ def collect(
     keep_failed: bool = typer.Option(False, help="Also keep episodes the expert failed."),
     noise: float = typer.Option(
         0.0,
-        help="DART-style perturbation (blockpush): std in metres added to the executed action on --noise-prob of the "
-        "steps; the recorded action stays the expert's, so demos show recoveries from off-nominal states.",
+        help="DART-style perturbation (blockpush, kitchen): std added to the executed action on --noise-prob of the "
+        "steps (blockpush: metres; kitchen: action units); the recorded action stays the expert's, so demos show "
+        "recoveries from off-nominal states.",
     ),
     noise_prob: float = typer.Option(0.3, help="Fraction of steps perturbed when --noise > 0."),
 ) -> None:
@@ -39,7 +40,7 @@ def collect(
     episode_fn = task.expert_episode
     if noise > 0:
         if "noise" not in inspect.signature(episode_fn).parameters:
-            raise typer.BadParameter(f"--noise is not supported by the {env} expert (only blockpush's oracle)")
+            raise typer.BadParameter(f"--noise is not supported by the {env} expert (blockpush's, kitchen's take it)")
         episode_fn = partial(episode_fn, noise=noise, noise_prob=noise_prob)
     out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []

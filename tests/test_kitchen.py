@@ -106,3 +106,11 @@ def test_the_expert_refuses_a_task_it_has_no_plan_for():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="no plan for \\['slide cabinet'\\]"):
         KitchenExpert(env)
+
+
+def test_dart_noise_perturbs_what_runs_and_records_the_experts_actions():
+    from envs.kitchen_expert import expert_episode
+
+    clean, noisy = expert_episode(100000, max_steps=20), expert_episode(100000, max_steps=20, noise=0.1)
+    assert clean["obs"].shape == noisy["obs"].shape and not np.allclose(clean["obs"], noisy["obs"])
+    assert np.abs(noisy["action"]).max() <= 1.0  # the expert's own (clipped) actions, not the perturbed ones

@@ -200,3 +200,25 @@ def test_variants_add_falcon_points_on_every_base_solver():
     ):  # fmt: skip
         with pytest.raises(typer.BadParameter, match=words):
             variant_points(policy, [parse_variant(text)])
+
+
+def test_confirmation_follows_the_frontier_when_it_moves():
+    """A plain point that confirms lower lets a dearer one onto the frontier: that one gets the seeds too."""
+    from falcon_cli.bench.frontier import confirmed_rows
+
+    def rows_for(labels: set[str]) -> list[dict]:
+        cheap = _row("ddim-4", "plain", 45 if "ddim-4" in labels else 20, 0.5, 4.0, 50 if "ddim-4" in labels else 20)
+        dear = _row("ddpm-10", "plain", 50 if "ddpm-10" in labels else 20, 1.2, 14.0, 50 if "ddpm-10" in labels else 20)
+        rows = [_row("ddim-1", "plain", 0, 0.125, 1.0), cheap, dear]
+        add_verdicts(rows)
+        return rows
+
+    calls = []
+
+    def rerun(labels: set[str]) -> list[dict]:
+        calls.append(set(labels))
+        return rows_for(labels)
+
+    rows = confirmed_rows(rows_for(set()), rerun)
+    assert calls == [{"ddim-1", "ddim-4"}, {"ddim-1", "ddim-4", "ddpm-10"}]  # ddim-4 at 90%: ddpm-10 makes it
+    assert {r["label"]: r["summary"]["episodes"] for r in rows} == {"ddim-1": 20, "ddim-4": 50, "ddpm-10": 50}

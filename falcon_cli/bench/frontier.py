@@ -7,7 +7,8 @@ that compares configurations with different T_a. The plain frontier is the best 
 (a step function); a Falcon or warm-start point is ``above`` it when its success exceeds that by more than the
 half-width of the point's 95% Wilson interval, ``below`` when it falls short by more, ``on`` otherwise. Every point
 runs on ``--episodes`` seeds (20 draw the frontier); the Falcon and warm-start points on or above it, and the plain
-points that make it, then get ``--confirm`` seeds (50), and the verdicts are computed again. The summary of every
+points that make it, then get ``--confirm`` seeds (50), and the verdicts are computed again (and again, up to
+``CONFIRM_ROUNDS``, while confirming moves the frontier onto points not yet confirmed). The summary of every
 point is committed as ``benchmarks/frontier_<env>.json`` beside its plot; ``BENCHMARKS.md`` renders from it.
 """
 
@@ -17,6 +18,7 @@ import datetime
 import json
 import os
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -39,6 +41,7 @@ WARM_BASE = ("ddim", 16)
 WARM_STEPS = (2, 4, 8)
 REPLAN_PLAIN_STEPS = (1, 2, 4, 8)  # plain DDIM at the replanning T_a: separates replanning from the warm start
 MEASURES = {"nfe": "nfe_per_step", "wall": "policy_ms_per_step"}
+CONFIRM_ROUNDS = 3  # at most: each round confirms the points that make the frontier as it then stands
 SMOKE = {
     "plain": {"ddim": (1, 2)}, "bases": (("ddim", 4),), "settings": ("recommended",), "warm": (2,),
     "warm_base": ("ddim", 4),
@@ -253,6 +256,29 @@ def to_confirm(rows: list[dict]) -> set[str]:
     return labels
 
 
+def confirmed_rows(rows: list[dict], rerun: Any, rounds: int = CONFIRM_ROUNDS) -> list[dict]:
+    """The rows after confirmation: ``rerun(labels)`` gives the confirmation seeds to ``labels`` (``to_confirm``).
+
+    Confirmation can move the frontier (a plain point confirmed lower lets another one make it), so the points that
+    make the new frontier get their seeds too, up to ``rounds`` times, until the set stops growing.
+    """
+    confirmed: set[str] = set()
+    for _ in range(rounds):
+        more = to_confirm(rows) - confirmed
+        if not more:
+            break
+        confirmed |= more
+        rows = rerun(confirmed)
+    return rows
+
+
+def rerun_points(
+    env: str, ckpt: Path, points: list[Point], opts: dict, first: list[int], wide: list[int], labels: set[str]
+) -> list[dict]:
+    """``run_points`` with the ``wide`` seeds for the points in ``labels`` and the ``first`` ones for the others."""
+    return run_points(env, ckpt, points, {p.label: wide if p.label in labels else first for p in points}, opts)
+
+
 def run_points(env: str, ckpt: Path, points: list[Point], seeds_for: dict[str, list[int]], opts: dict) -> list[dict]:
     """Run each point on its seeds (resumable from the env's log) and return the rows with their verdicts."""
     modes = get_task(env).modes
@@ -327,9 +353,8 @@ def frontier(
         first = list(range(seed, seed + episodes))
         rows = run_points(env, ckpt, points, {p.label: first for p in points}, opts)
         if confirm > episodes:
-            more = to_confirm(rows)
             wide = list(range(seed, seed + confirm))
-            rows = run_points(env, ckpt, points, {p.label: wide if p.label in more else first for p in points}, opts)
+            rows = confirmed_rows(rows, partial(rerun_points, env, ckpt, points, opts, first, wide))
         summary = {
             "env": env,
             "checkpoint": str(ckpt),

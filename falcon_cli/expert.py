@@ -36,6 +36,10 @@ def expert(
             "modes (first block-target): "
             + ", ".join(f"{n} {c / len(results):.0%}" for n, c in zip(names, counts, strict=True))
         )
+    if "completed" in results[0] and task.success_name[1:].isdigit():  # Kitchen: p1-p4, at least k tasks done
+        done = np.array([r["completed"] for r in results])
+        n = int(task.success_name[1:])
+        console.print("tasks done: " + ", ".join(f"p{k} {np.mean(done >= k):.0%}" for k in range(1, n + 1)))
     failed = [r["seed"] for r in results if not r["success"]]
     if failed:
         console.print(f"failed seeds: {failed}")

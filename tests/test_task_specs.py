@@ -66,7 +66,7 @@ def test_import_envs_imports_no_simulator():
 def test_the_cli_registry_is_a_lookup_over_the_specs():
     assert eval_envs() == list(task_specs())
     assert get_task("lift") is task_specs()["lift"]
-    assert envs_help(with_expert=True) == "pusht, blockpush, lift, can, square, metaworld"
+    assert envs_help(with_expert=True) == "pusht, blockpush, lift, can, square, kitchen, metaworld"
     assert "transport" in envs_help() and "transport" not in envs_help(with_expert=True)
     assert env_name("metaworld", "hammer-v3") == "metaworld/hammer-v3" and cli_name("metaworld/hammer-v3") == (
         "metaworld --task hammer-v3"
@@ -94,7 +94,8 @@ def test_dp_task_names_map_to_our_envs():
 
     assert dp_task_env("square_lowdim") == ("square", "state")
     assert dp_task_env("pusht_lowdim") == ("pusht", "keypoints")
-    assert dp_task_env("kitchen_lowdim") == (None, "state")
+    assert dp_task_env("kitchen_lowdim") == ("kitchen", "state")  # DP's kitchen checkpoints: falcon/Kitchen-v0
+    assert dp_task_env("tool_hang_lowdim") == ("tool_hang", "state")
     names = [n for s in task_specs().values() for n in s.dp_tasks]
     assert len(names) == len(set(names))  # one env per DP task
 

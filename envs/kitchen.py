@@ -55,6 +55,7 @@ from .rendering import prepare_render
 from .task_spec import TaskSpec
 
 CONTROL_HZ = 12.5  # gymnasium-robotics FrankaRobot: frame_skip 40 x 2 ms
+ACTION_RAD_PER_S = 2.0  # FrankaRobot scales an action of 1 to a joint velocity target of 2 rad/s
 MAX_STEPS = 280  # Diffusion Policy's kitchen_lowdim runner
 OBS_DIM = 60
 ACT_DIM = 9

@@ -23,9 +23,9 @@ import gymnasium as gym
 import numpy as np
 
 from .demo_recorder import record_demo
-from .kitchen import MAX_STEPS, KitchenEnv
+from .kitchen import ACTION_RAD_PER_S, CONTROL_HZ, MAX_STEPS, KitchenEnv
 
-STEP_RAD = 2.0 * 0.08  # the env: action 1 = 2 rad/s for one 0.08 s step
+STEP_RAD = ACTION_RAD_PER_S / CONTROL_HZ  # the joint travel an action of 1 asks for in one step (0.16 rad)
 OPEN, CLOSED = 1.0, -1.0
 REST = np.array([0.0, -1.1, 0.0, -2.4, 0.0, 1.6, 0.8])  # a comfortable arm posture for the null-space term
 
@@ -44,6 +44,11 @@ def frame(approach, fingers) -> np.ndarray:
     return np.column_stack([np.cross(y, z), y, z])
 
 
+def flipped(rot: np.ndarray) -> np.ndarray:
+    """``rot`` turned half a turn about its own approach (z) axis: the same grasp, the gripper being symmetric."""
+    return rot * np.array([-1.0, -1.0, 1.0])
+
+
 def rot_z(angle: float) -> np.ndarray:
     """Rotation by ``angle`` about the world's vertical axis."""
     c, s = np.cos(angle), np.sin(angle)
@@ -58,11 +63,12 @@ def rot_axis(axis, angle: float) -> np.ndarray:
 
 
 class ArmIK:
-    """The hand's pose from MuJoCo, inverse kinematics on a scratch copy of the state, and a joint PI servo.
+    """The hand's pose from MuJoCo, inverse kinematics on a scratch copy of the state, and a joint servo.
 
     Each call solves damped least squares for the joint positions that put the hand at a target a bounded step from
     where it is (a few Gauss-Newton iterations on MuJoCo's site Jacobian, a posture term in the null space), then
-    drives the joints there: the env's position actuators sag under gravity, so the command integrates the error.
+    drives the joints there: the env's position actuators sag under gravity, so the command adds MuJoCo's bias force
+    over the actuator gain (a feed-forward).
     """
 
     def __init__(self, sim: Any) -> None:
@@ -99,8 +105,8 @@ class ArmIK:
     def nearer(self, rot: np.ndarray, cur: np.ndarray | None = None) -> np.ndarray:
         """``rot`` or ``rot`` half a turn about its own z axis, whichever is closer to ``cur`` (the hand's)."""
         cur = self.rot if cur is None else cur
-        flipped = rot * np.array([-1.0, -1.0, 1.0])
-        return rot if np.trace(cur.T @ rot) >= np.trace(cur.T @ flipped) else flipped
+        other = flipped(rot)
+        return rot if np.trace(cur.T @ rot) >= np.trace(cur.T @ other) else other
 
     def configuration(self, pos: np.ndarray, rot: np.ndarray, tries: int = 40, seed: int = 0) -> np.ndarray:
         """Arm joint positions for the pose, the nearest to the current ones among IK solutions from the current
@@ -112,7 +118,7 @@ class ArmIK:
         for i, q0 in enumerate(starts):
             if best is not None and i >= 8:  # a handful of restarts once one solution is known
                 break
-            for target in (rot, rot * np.array([-1.0, -1.0, 1.0])):
+            for target in (rot, flipped(rot)):
                 q = self.solve(pos, target, iters=40, start=q0)
                 self.scratch.qpos[:7] = q
                 self.mj.mj_kinematics(self.model, self.scratch)
@@ -142,10 +148,8 @@ class ArmIK:
             e_p, e_r = self._errors(pos, rot, cur_pos, cur_rot)
             self.mj.mj_jacSite(self.model, d, self.jacp, self.jacr, self.site)
             jac = np.vstack([self.jacp[:, :7], self.jacr[:, :7]])
-            jjt = jac @ jac.T + lam**2 * np.eye(6)
-            dq = jac.T @ np.linalg.solve(jjt, np.concatenate([e_p, e_r]))
-            pinv = jac.T @ np.linalg.solve(jjt, np.eye(6))
-            dq += (np.eye(7) - pinv @ jac) @ (0.1 * (REST - d.qpos[:7]))
+            pinv = jac.T @ np.linalg.inv(jac @ jac.T + lam**2 * np.eye(6))  # damped pseudo-inverse
+            dq = pinv @ np.concatenate([e_p, e_r]) + (np.eye(7) - pinv @ jac) @ (0.1 * (REST - d.qpos[:7]))
             d.qpos[:7] = np.clip(d.qpos[:7] + dq, self.low, self.high)  # the env clips its targets there too
         return d.qpos[:7].copy()
 

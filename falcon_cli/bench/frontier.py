@@ -331,7 +331,7 @@ def frontier(
     from checkpoints import bundled
 
     from .plots import plot_frontier
-    from .report import frontier_markdown, render_frontier_overview, upsert_block
+    from .report import render_frontiers
 
     envs, summaries, md = summary_outputs(envs, out, summaries, md, smoke)
     if smoke:
@@ -374,9 +374,7 @@ def frontier(
         plot_frontier(path.with_suffix(".png"), summary)
         assets = Path(os.path.relpath(summaries.resolve(), md.parent.resolve())).as_posix() + "/"  # links from md
         text = md.read_text() if md.exists() else "# Falcon benchmarks\n"
-        text = upsert_block(text, "frontier", env, frontier_markdown(summary, assets))
-        every = [json.loads(p.read_text()) for p in sorted(summaries.glob("frontier_*.json"))]
-        md.write_text(render_frontier_overview(text, every))
+        md.write_text(render_frontiers(text, summaries, assets))
         t = summary["tally"]
         console.print(
             f"{env}: Falcon / warm-start points above / on / below the plain frontier: "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import re
@@ -237,9 +238,7 @@ def frontier_overview(summaries: list[dict]) -> list[str]:
     ]
     for s in summaries:
         rows, t = s["rows"], s["tally"]
-        plain = [r for r in rows if r["kind"] == "plain"]
-        best = max(r["summary"]["success_rate"] for r in plain)
-        at_best = [r for r in plain if r["summary"]["success_rate"] >= best]
+        best, at_best = best_plain(rows)
         cheap = min(at_best, key=lambda r: r["summary"]["nfe_per_step"])
         lines.append(
             "| " + " | ".join([
@@ -255,6 +254,13 @@ def frontier_overview(summaries: list[dict]) -> list[str]:
             ]) + " |"
         )  # fmt: skip
     return [*lines, "", frontier_verdict(summaries)]
+
+
+def best_plain(rows: list[dict]) -> tuple[float, list[dict]]:
+    """The highest success of any plain point, and the plain points that reach it."""
+    plain = [r for r in rows if r["kind"] == "plain"]
+    best = max(r["summary"]["success_rate"] for r in plain)
+    return best, [r for r in plain if r["summary"]["success_rate"] >= best]
 
 
 def best_point(rows: list[dict], kind: str) -> str:
@@ -299,9 +305,7 @@ def frontier_verdict(summaries: list[dict]) -> str:
         ]  # fmt: skip
 
     def few_steps_enough(s: dict) -> bool:
-        plain = [r for r in s["rows"] if r["kind"] == "plain"]
-        best = max(r["summary"]["success_rate"] for r in plain)
-        return any(r["steps"] <= 2 and r["summary"]["success_rate"] >= best for r in plain)
+        return any(r["steps"] <= 2 for r in best_plain(s["rows"])[1])
 
     def named(envs: list[str]) -> str:
         return f" ({', '.join(envs)})" if envs else ""
@@ -406,11 +410,14 @@ def render_committed(text: str, summaries: Path, assets: str = "benchmarks/") ->
     summaries in ``summaries`` (``protocol_*.json``, ``frontier_*.json``): what ``falcon bench protocol`` and
     ``falcon bench frontier`` write, and what ``python -m falcon_cli.model_card render`` refreshes without a rerun.
     Frontier sections go in env order of the files; a report without summaries is returned as it is."""
-    import json
-
     protocols = [json.loads(p.read_text()) for p in sorted(summaries.glob("protocol_*.json"))]
     if protocols:
         text = upsert_block(text, "protocol", "all", protocol_markdown(protocols))
+    return render_frontiers(text, summaries, assets)
+
+
+def render_frontiers(text: str, summaries: Path, assets: str = "benchmarks/") -> str:
+    """``text`` with every frontier section and the overview rendered from ``summaries``' ``frontier_*.json``."""
     frontiers = [json.loads(p.read_text()) for p in sorted(summaries.glob("frontier_*.json"))]
     for summary in frontiers:
         text = upsert_block(text, "frontier", summary["env"], frontier_markdown(summary, assets))

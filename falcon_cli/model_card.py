@@ -31,7 +31,9 @@ KEPT = (  # the summary measures a table (or a later reader) needs; the rest sta
     "mean_score",
     "success_rate",
     "success_ci95",
-    "p1",
+    "p1",  # the progress measures below the success one (BlockPush p1; Kitchen p1-p3, p4 being its success)
+    "p2",
+    "p3",
     "nfe_mean",
     "nfe_std",
     "nfe_score_mean",
@@ -98,9 +100,9 @@ def summarize(env: str, results: list[dict], command: str, machine: str, date: s
 def table(scores: dict, success_name: str = "success") -> list[str]:
     """The markdown score table of one checkpoint's summary (wall-clock speedup against its solver's plain arm)."""
     rows = scores["rows"]
-    has_p1 = any("p1" in r["summary"] for r in rows)
-    succ = "p2" if success_name == "p2" else "success"
-    head = ["solver", "arm", "mean score", *(["p1"] if has_p1 else []), f"{succ} (95% CI)", "NFE / decision"]
+    progress = [k for k in ("p1", "p2", "p3") if k != success_name and any(k in r["summary"] for r in rows)]
+    succ = success_name if success_name in ("p2", "p3", "p4") else "success"
+    head = ["solver", "arm", "mean score", *progress, f"{succ} (95% CI)", "NFE / decision"]
     head += ["NFE speedup", "wall-clock speedup", "latency p50 / p95"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     plain = {(r["solver"], r["steps"]): r["summary"] for r in rows if r["falcon"] is None}
@@ -113,7 +115,7 @@ def table(scores: dict, success_name: str = "success") -> list[str]:
             f"{LABELS.get(r['solver'], r['solver'])}-{r['steps']}",
             r["arm"],
             f"{s['mean_score']:.3f}",
-            *([f"{s['p1']:.0%}"] if has_p1 else []),
+            *(f"{s[k]:.0%}" if k in s else "-" for k in progress),
             f"{s['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
             nfe,
             f"{s['speedup']:.2f}x",

@@ -58,6 +58,21 @@ def test_summary_keeps_the_measures_and_renders_a_table():
     assert "`falcon eval lift ...`" in lines[-1] and "2026-12-17" in lines[-1]
 
 
+def test_the_table_shows_the_progress_measures_below_the_success_one():
+    result = _result("kitchen", "ddpm", 0.9, 20.0, 100.0)
+    progress = ({"p1": 1.0, "p2": 1.0, "p3": 0.98}, {"p1": 1.0, "p2": 0.96})  # plain, Falcon (no p3: "-")
+    for run, measured in zip(result["runs"], progress, strict=True):
+        run["summary"].update(measured, p4=run["summary"]["success_rate"])
+    scores = summarize("kitchen", [result], "cmd", "cpu", "2026-12-18")
+    assert "p4" not in scores["rows"][0]["summary"]  # the success rate is p4 already
+    lines = table(scores, "p4")
+    assert lines[0].startswith("| solver | arm | mean score | p1 | p2 | p3 | p4 (95% CI) |")
+    assert lines[2].startswith("| DDPM-100 | plain | 1.000 | 100% | 100% | 98% | 100% (90%-100%) |")
+    assert lines[3].startswith("| DDPM-100 | Falcon (epsilon 0.2, shift) | 0.900 | 100% | 96% | - | 90% (80%-95%) |")
+    blockpush = table(summarize("lift", [_result("lift", "ddim", 0.9, 12.0, 50.0)], "cmd", "cpu"), "p2")
+    assert blockpush[0].startswith("| solver | arm | mean score | p2 (95% CI) |")  # no p1 in these summaries
+
+
 def test_render_replaces_only_marked_blocks():
     scores = summarize("lift", [_result("lift", "ddim", 0.9, 12.0, 50.0)], "cmd", "cpu", "2026-12-17")
     card = "# card\n<!-- scores:lift -->\nold table\n<!-- /scores:lift -->\nkept\n"

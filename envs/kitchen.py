@@ -202,15 +202,25 @@ class KitchenEnv(gym.Env):
 
 
 def kitchen_outcome(rewards: list[float], info: dict) -> dict:
-    """The paper's p1-p4 (at least 1-4 tasks done) and the tasks in the order they were done.
+    """The paper's p1-p4 (at least 1-4 tasks done), the tasks in the order they were done and the env step at which
+    each was done (``task_steps``: when a policy is slow rather than stuck, these say so).
 
-    >>> kitchen_outcome([0.25, 0.0, 0.25], {"tasks_completed": ["kettle", "microwave"], "completed": 2})
-    {'p1': True, 'p2': True, 'p3': False, 'p4': False, 'tasks': ['kettle', 'microwave']}
+    ``rewards[i]`` is the reward of env step i (``rewards[0]``: before the first step), as ``falcon eval`` keeps
+    them; a step that completes k tasks has the reward k / (number of tasks).
+
+    >>> kitchen_outcome([0.0, 0.25, 0.0, 0.25], {"tasks_completed": ["kettle", "microwave"], "completed": 2})
+    {'p1': True, 'p2': True, 'p3': False, 'p4': False, 'tasks': ['kettle', 'microwave'], 'task_steps': [1, 3]}
+    >>> kitchen_outcome([0.0, 0.0, 0.5], {"tasks_completed": ["kettle", "microwave"], "completed": 2})["task_steps"]
+    [2, 2]
     """
     n = int(info.get("completed", 0))
+    total = sum(rewards)
+    per_task = total / n if n and total > 0 else 1.0  # the reward one task adds
+    steps = [i for i, r in enumerate(rewards) if r > 0 for _ in range(round(r / per_task))]
     return {
         **{f"p{k}": n >= k for k in range(1, len(DEFAULT_TASKS) + 1)},
         "tasks": list(info.get("tasks_completed", [])),
+        "task_steps": steps,
     }
 
 

@@ -70,7 +70,9 @@ class TaskSpec:
         obs_from_env: env observation -> policy observation.
         abs_from_data: demo arrays -> absolute actions, for ``falcon train --abs-action`` (None: not offered).
         score: step rewards -> episode score.
-        outcome: (step rewards, last info) -> extra per-episode fields (``p1``, ``mode``, ...), or None.
+        outcome: (step rewards, last info) -> extra per-episode fields (``p1``, ``mode``, ...), or None. The
+            rewards as ``falcon eval`` keeps them: ``rewards[0]`` = 0 before the first step, ``rewards[i]`` that of
+            step i.
         modes: mode labels for the multimodality report (empty: none).
         mode_of: an episode's mode label from its info (or an expert episode's record), or None.
         success_name: the per-episode field that is the success measure (``success``, or ``p2`` for BlockPush).

@@ -53,8 +53,8 @@ def test_tasks_are_counted_once_in_the_order_done_and_the_score_is_the_fraction(
         rewards.append(r)
     assert rewards == [0.25, 0.25, 0.0] and info["tasks_completed"] == ["kettle", "microwave"]
     assert task.score(rewards) == 0.5
-    assert kitchen_outcome(rewards, info) == {
-        "p1": True, "p2": True, "p3": False, "p4": False, "tasks": ["kettle", "microwave"],
+    assert kitchen_outcome([0.0, *rewards], info) == {
+        "p1": True, "p2": True, "p3": False, "p4": False, "tasks": ["kettle", "microwave"], "task_steps": [1, 2],
     }  # fmt: skip
     _complete(env, *DEFAULT_TASKS)
     obs, r, terminated, truncated, info = env.step(np.zeros(9, np.float32))

@@ -15,17 +15,11 @@ if [ ! -d "$DATA" ]; then
   $F collect blockpush --episodes 1000 --out "$DATA"
   $F collect blockpush --episodes 1000 --seed 2000 --noise 0.01 --out "$DATA"  # appends, records the noise
 fi
-STAGES=()  # the stages' output directories, in order (the combined training log below reads them)
-stage() {  # out, init ('' for none), steps, minutes, lr
-  local out=$1 init=$2 steps=$3 minutes=$4 lr=$5
-  STAGES+=("$out")
-  [ -f "$out/train_summary.json" ] && return 0
-  local start="--down-dims 32,64,128 --embed-dim 32"  # the first stage's architecture; --init carries it on
-  [ -n "$init" ] && start="--init $init"
-  $F train blockpush --data "$DATA" --out "$out" --abs-action $start \
-    --steps "$steps" --minutes "$minutes" --lr "$lr" --threads "$THREADS"
-}
-stage results/bp_abs "" 14000 28 5e-4
+ENV=blockpush
+TRAIN_ARGS=(--abs-action)
+# shellcheck source=scripts/train_stages.sh
+source scripts/train_stages.sh
+stage results/bp_abs "" 14000 28 5e-4 --down-dims 32,64,128 --embed-dim 32
 stage results/bp_abs2 results/bp_abs 10000 19 2e-4
 stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4
 stage results/bp_abs4 results/bp_abs3 42000 85 1.5e-4

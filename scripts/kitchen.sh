@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The Franka Kitchen checkpoint, end to end (not bundled yet: its three stages so far reach p4 5% on validation seeds):
-# 300 scripted-expert demos + 200 DART-perturbed ones (the recorded action stays the expert's, so the demos show
-# recoveries), a ConditionalUnet1D trained in stages (each continues the last with a fresh optimizer and a lower
+# The Franka Kitchen checkpoint, end to end (not bundled yet: its three stages so far reach p4 5% on validation
+# seeds): 300 scripted-expert demos + 200 DART-perturbed ones (the recorded action stays the expert's, so the demos
+# show recoveries), a ConditionalUnet1D trained in stages (each continues the last with a fresh optimizer and a lower
 # learning rate), then the fp16 copy in checkpoints/kitchen.
 # Usage: bash scripts/kitchen.sh   Steps already done are kept. Env: THREADS (training, default 2).
 # The stages stop at their --minutes budgets, so a rerun on another machine stops at other step counts.
@@ -14,17 +14,10 @@ if [ ! -d "$DATA" ]; then
   $F collect kitchen --episodes 300 --out "$DATA"
   $F collect kitchen --episodes 200 --seed 1000 --noise 0.1 --out "$DATA"  # appends, records the noise
 fi
-STAGES=()
-stage() {  # out, init ('' for none), steps, minutes, lr
-  local out=$1 init=$2 steps=$3 minutes=$4 lr=$5
-  STAGES+=("$out")
-  [ -f "$out/train_summary.json" ] && return 0
-  local start=""
-  [ -n "$init" ] && start="--init $init"
-  # shellcheck disable=SC2086
-  $F train kitchen --data "$DATA" --out "$out" $start --steps "$steps" --minutes "$minutes" --lr "$lr" \
-    --threads "$THREADS"
-}
+ENV=kitchen
+TRAIN_ARGS=()
+# shellcheck source=scripts/train_stages.sh
+source scripts/train_stages.sh
 stage results/kitchen_ckpt "" 15000 50 3e-4
 stage results/kitchen_ckpt2 results/kitchen_ckpt 5500 52 2e-4
 stage results/kitchen_ckpt3 results/kitchen_ckpt2 4800 42 1e-4

@@ -101,8 +101,12 @@ def test_the_overview_tallies_every_env_and_sits_before_their_sections():
     assert " | 1 / 1 / 1 | " in table["pusht"] and "| 90% | ddim-16 (2.00 NFE / step) |" in table["pusht"]
     assert "falcon above: 100% (84%-100%), +30 points, 0.60 NFE / step (above)" in table["pusht"]
     assert "| 100% | ddim-1 (0.12 NFE / step) |" in table["lift"] and table["lift"].endswith("| 1.0 |")
-    assert lines[-1].startswith("Falcon is above the plain frontier on 1 of 2 envs by NFE per env step (pusht)")
-    assert lines[-1].endswith("success on 1 (lift): there the frontier leaves little room.")
+    assert lines[-3].startswith("Falcon is above the plain frontier on 1 of 2 envs by NFE per env step (pusht)")
+    assert lines[-3].endswith("success on 1 (lift): there the frontier leaves little room.")
+    assert lines[-1] == (
+        "The 2 envs' runs took 3.0 episode-hours together (on a 2-core machine with 2 workers, about 1.5 hours of "
+        "wall-clock)."
+    )
     md = upsert_block("# r\n", "frontier", "pusht", ["section"])
     md = render_frontier_overview(md, summaries)
     assert md.index("## Frontier: overview") < md.index("<!-- frontier:pusht -->")

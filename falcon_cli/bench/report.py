@@ -253,7 +253,12 @@ def frontier_overview(summaries: list[dict]) -> list[str]:
                 f"{s['episode_seconds'] / 3600:.1f}",
             ]) + " |"
         )  # fmt: skip
-    return [*lines, "", frontier_verdict(summaries)]
+    hours = sum(s["episode_seconds"] for s in summaries) / 3600
+    cost = (
+        f"The {len(summaries)} envs' runs took {hours:.1f} episode-hours together (on a 2-core machine with 2 workers, "
+        f"about {hours / 2:.1f} hours of wall-clock)."
+    )
+    return [*lines, "", frontier_verdict(summaries), "", cost]
 
 
 def best_plain(rows: list[dict]) -> tuple[float, list[dict]]:

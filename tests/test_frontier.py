@@ -182,7 +182,7 @@ def test_variants_add_falcon_points_on_every_base_solver():
     import typer
 
     from checkpoints import bundled, load_policy
-    from falcon_cli.bench.frontier import parse_variant, variant_points
+    from falcon_cli.bench.frontier import parse_bases, parse_variant, variant_points
 
     policy = load_policy(bundled("pusht"))
     points = variant_points(policy, [parse_variant("max_scored=2"), parse_variant("recent_only=true,action_steps=2")])
@@ -198,6 +198,12 @@ def test_variants_add_falcon_points_on_every_base_solver():
         ("dpmsolver++", 4, "dpmsolver++-4 Falcon recommended"), ("ddim", 2, "ddim-2 Falcon max_scored=1"),
     ]  # fmt: skip
     assert few[0].falcon == {**policy.recommended_falcon()["dpmsolver++"], **few[0].falcon}
+    two = parse_bases("ddim-16,dpmsolver++-16")
+    only = variant_points(policy, [parse_variant("max_scored=2"), parse_variant("base=ddim-8")], two)
+    assert [(p.solver, p.steps) for p in only] == [("ddim", 16), ("dpmsolver++", 16), ("ddim", 8)]
+    assert {(p.solver, p.steps) for p in grid(policy, bases=two) if p.kind == "Falcon"} == set(two)
+    with pytest.raises(typer.BadParameter, match="SOLVER-STEPS"):
+        parse_bases(" , ")
     for text, words in (
         ("speed=2", "KEY one of"), ("max_scored=-1", "max_scored must be >= 0"), ("", "at least one"),
         ("base=ddim", "SOLVER-STEPS"), ("base=heun-4", "SOLVER-STEPS"),

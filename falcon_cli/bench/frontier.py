@@ -143,8 +143,22 @@ def parse_base(text: str) -> tuple[str, int]:
     return key, int(steps)
 
 
-def variant_points(policy: Any, variants: list[dict[str, Any]]) -> list[Point]:
-    """Falcon on each base solver (or the variant's ``base`` only) with the recommended parameters and one variant's
+def parse_bases(text: str) -> tuple[tuple[str, int], ...]:
+    """``--bases``: the base solvers Falcon runs on, ``SOLVER-STEPS`` separated by commas (default ``FALCON_BASES``).
+
+    >>> parse_bases("ddim-16, dpmsolver-16")
+    (('ddim', 16), ('dpmsolver++', 16))
+    """
+    bases = tuple(parse_base(t.strip()) for t in text.split(",") if t.strip())
+    if not bases:
+        raise typer.BadParameter(f"--bases takes SOLVER-STEPS[,SOLVER-STEPS...], e.g. ddim-16; got {text!r}")
+    return bases
+
+
+def variant_points(
+    policy: Any, variants: list[dict[str, Any]], bases: tuple[tuple[str, int], ...] = FALCON_BASES
+) -> list[Point]:
+    """Falcon on each of ``bases`` (or the variant's ``base`` only) with the recommended parameters and one variant's
     changes (issue 18's levers), labelled by the variant; ``action_steps`` in a variant sets the point's T_a."""
     from wrappers import FalconConfig
 
@@ -153,7 +167,7 @@ def variant_points(policy: Any, variants: list[dict[str, Any]]) -> list[Point]:
         changes = {k: v for k, v in variant.items() if k not in ("action_steps", "base")}
         ta = int(variant.get("action_steps", policy.action_steps))
         name = ",".join(f"{k}={v}" for k, v in variant.items() if k != "base") or "recommended"
-        for solver, n in [variant["base"]] if "base" in variant else FALCON_BASES:
+        for solver, n in [variant["base"]] if "base" in variant else bases:
             try:
                 params = FalconConfig(**{**falcon_params(policy, solver, {}), **changes}).to_dict()
             except ValueError as e:
@@ -162,16 +176,16 @@ def variant_points(policy: Any, variants: list[dict[str, Any]]) -> list[Point]:
     return points
 
 
-def grid(policy: Any, smoke: bool = False) -> list[Point]:
+def grid(policy: Any, smoke: bool = False, bases: tuple[tuple[str, int], ...] = FALCON_BASES) -> list[Point]:
     """Every point of one checkpoint's frontier: plain solvers at many steps (and plain DDIM at the replanning T_a),
-    Falcon at the recommended, a looser and a tighter epsilon on each base solver, the warm start at 2, 4 and 8 steps
+    Falcon at the recommended, a looser and a tighter epsilon on each of ``bases``, the warm start at 2, 4 and 8 steps
     with the checkpoint's T_a and the replanning one. ``smoke``: a handful, to check the pipeline."""
     ta = policy.action_steps
     replan = replan_steps(ta)
     plain_steps = SMOKE["plain"] if smoke else PLAIN_STEPS
     points = [Point("plain", s, n, ta) for s, steps in plain_steps.items() for n in steps]
     points += [Point("plain", "ddim", n, replan) for n in ((1,) if smoke else REPLAN_PLAIN_STEPS)]
-    for solver, n in SMOKE["bases"] if smoke else FALCON_BASES:
+    for solver, n in SMOKE["bases"] if smoke else bases:
         rec = falcon_params(policy, solver, {})
         for setting in SMOKE["settings"] if smoke else SETTINGS:
             params = {**rec, "epsilon": rec["epsilon"] * SETTINGS[setting]}
@@ -325,6 +339,13 @@ def frontier(
             "base only). Repeatable."
         ),
     ] = None,
+    bases: Annotated[
+        str,
+        typer.Option(
+            help="Base solvers for the Falcon points (the three settings and every --variant without base=): "
+            "SOLVER-STEPS,..."
+        ),
+    ] = ",".join(f"{s}-{n}" for s, n in FALCON_BASES),
 ) -> None:
     """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
     use_backend(backend, address)
@@ -338,17 +359,19 @@ def frontier(
         episodes, confirm, workers, threads = SMOKE_EPISODES, SMOKE_EPISODES + 1, 1, threads or 1
     extra = smoke_extra(SMOKE_HORIZON if smoke else None, protocol)
     variants = [parse_variant(v) for v in variant or []]
+    base_list = parse_bases(bases)
     command = " ".join(
         ["falcon bench frontier", *envs, f"--episodes {episodes}", f"--confirm {confirm}", f"--seed {seed}"]
         + ([f"--protocol {protocol}"] if protocol != "success" else [])
         + [f"--variant {v}" for v in variant or []]
+        + ([f"--bases {bases}"] if base_list != FALCON_BASES else [])
         + summary_options(out, summaries, md, workers, threads, smoke)
     )
     for env in envs:
         ckpt = bundled(env)
         policy = load_checked(env, ckpt)
-        points = grid(policy, smoke)
-        points += [p for p in variant_points(policy, variants) if p.label not in {q.label for q in points}]
+        points = grid(policy, smoke, base_list)
+        points += [p for p in variant_points(policy, variants, base_list) if p.label not in {q.label for q in points}]
         opts = {"extra": extra, "workers": workers, "threads": threads, "log": out / f"frontier_{slug(env)}.jsonl"}
         first = list(range(seed, seed + episodes))
         rows = run_points(env, ckpt, points, {p.label: first for p in points}, opts)
@@ -384,4 +407,4 @@ def frontier(
         console.print(f"wrote {path}, {path.with_suffix('.png')} and {md}")
 
 
-__all__ = ["frontier", "grid", "verdict"]
+__all__ = ["frontier", "grid", "parse_bases", "verdict"]

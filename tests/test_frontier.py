@@ -232,3 +232,25 @@ def test_confirmation_follows_the_frontier_when_it_moves():
     rows = confirmed_rows(rows_for(set()), rerun)
     assert calls == [{"ddim-1", "ddim-4"}, {"ddim-1", "ddim-4", "ddpm-10"}]  # ddim-4 at 90%: ddpm-10 makes it
     assert {r["label"]: r["summary"]["episodes"] for r in rows} == {"ddim-1": 20, "ddim-4": 50, "ddpm-10": 50}
+
+
+def test_the_levers_record_lists_every_point_tried_and_computes_the_choice(tmp_path):
+    """ "What we tried" (issue 18): every non-plain point with its margins, best first; the choice is the point above
+    by both measures with the largest margin, and none when no point is above by both."""
+    from falcon_cli.bench.report import chosen_lever, levers_markdown, render_levers
+
+    rows = _rows()
+    add_verdicts(rows)
+    summary = {"env": "pusht", "rows": rows, "seeds": {"first": 200000}, "tally": {m: tally(rows, m) for m in MEASURES}}
+    lines = levers_markdown([summary])
+    table = [line for line in lines if line.startswith("| pusht |")]
+    assert [line.split(" | ")[1] for line in table] == ["falcon above", "falcon on", "warm below"]
+    assert "| +30 | +10 | above | above |" in table[0]  # 100% vs ddim-4's 70% (NFE) and ddim-16's 90% (wall)
+    assert "Choice: **falcon above** (100% (84%-100%), +30 points at 0.60 NFE per env step)." in "\n".join(lines)
+    rows[4]["verdict"]["wall"] = "on"
+    assert chosen_lever(rows) is None
+    assert "Choice: none" in "\n".join(levers_markdown([summary]))
+    assert render_levers("# r\n", tmp_path) == "# r\n"  # no lever summaries: unchanged
+    (tmp_path / "frontier_pusht.json").write_text(json.dumps(summary))
+    md = render_levers("# r\n", tmp_path)
+    assert md.count("<!-- levers:all -->") == 1 and render_levers(md, tmp_path) == md

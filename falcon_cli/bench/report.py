@@ -168,7 +168,7 @@ def blocks(text: str, kind: str) -> dict[str, str]:
     return {m.group(1): m.group(0) for m in pat.finditer(text)}
 
 
-KEPT_BLOCKS = ("protocol", "frontiers", "frontier")
+KEPT_BLOCKS = ("protocol", "frontiers", "frontier", "levers")
 
 FRONTIER_HEADER = [
     "point",
@@ -412,13 +412,102 @@ def protocol_verdict(summaries: list[dict], tol: float = 0.05) -> str:
 
 def render_committed(text: str, summaries: Path, assets: str = "benchmarks/") -> str:
     """``text`` (a report) with its protocol section and every frontier section rendered from the committed
-    summaries in ``summaries`` (``protocol_*.json``, ``frontier_*.json``): what ``falcon bench protocol`` and
-    ``falcon bench frontier`` write, and what ``python -m falcon_cli.model_card render`` refreshes without a rerun.
-    Frontier sections go in env order of the files; a report without summaries is returned as it is."""
+    summaries in ``summaries`` (``protocol_*.json``, ``frontier_*.json``, and the lever runs' under ``levers/``):
+    what ``falcon bench protocol`` and ``falcon bench frontier`` write, and what
+    ``python -m falcon_cli.model_card render`` refreshes without a rerun. Frontier sections go in env order of the
+    files; a report without summaries is returned as it is."""
     protocols = [json.loads(p.read_text()) for p in sorted(summaries.glob("protocol_*.json"))]
     if protocols:
         text = upsert_block(text, "protocol", "all", protocol_markdown(protocols))
+    text = render_levers(text, summaries / "levers", f"{assets}levers/LEVERS.md")
     return render_frontiers(text, summaries, assets)
+
+
+def lever_margin(rows: list[dict], row: dict, measure: str) -> float:
+    """A point's success minus the plain frontier's at its own compute per env step (``measure``: nfe or wall)."""
+    from .frontier import MEASURES, frontier_success
+
+    s = row["summary"]
+    return s["success_rate"] - frontier_success(rows, measure, s[MEASURES[measure]])
+
+
+def chosen_lever(rows: list[dict]) -> dict | None:
+    """The validation choice of issue 18: among the Falcon and warm-start points above the plain frontier by both
+    NFE and wall-clock per env step, the one with the largest margin (by NFE; the cheaper among equals); None when
+    no point is above by both.
+
+    >>> plain = {"label": "p", "kind": "plain", "summary": {"success_rate": 0.5, "nfe_per_step": 0.2,
+    ...     "policy_ms_per_step": 2.0}}
+    >>> pt = lambda label, success, v: {"label": label, "kind": "Falcon", "verdict": {"nfe": v, "wall": v},
+    ...     "summary": {"success_rate": success, "nfe_per_step": 0.3, "policy_ms_per_step": 3.0}}
+    >>> chosen_lever([plain, pt("a", 0.8, "above"), pt("b", 0.9, "above"), pt("c", 0.95, "on")])["label"]
+    'b'
+    >>> chosen_lever([plain, pt("c", 0.95, "on")]) is None
+    True
+    """
+    above = [r for r in rows if r["kind"] != "plain" and r["verdict"]["nfe"] == r["verdict"]["wall"] == "above"]
+    if not above:
+        return None
+    return max(above, key=lambda r: (lever_margin(rows, r, "nfe"), -r["summary"]["nfe_per_step"]))
+
+
+def levers_markdown(summaries: list[dict], report: str = "benchmarks/levers/LEVERS.md") -> list[str]:
+    """Issue 18's record on validation seeds ("What we tried"): every Falcon and warm-start point of each env's
+    lever run, its margin over the validation plain frontier and its verdicts, best first, and the computed
+    choice per env (``chosen_lever``), from ``benchmarks/levers/frontier_ENV.json``."""
+    if not summaries:
+        return []
+    head = ["env", "point", "seeds", "success (95% CI)", "NFE / env step", "policy ms / env step"]
+    head += ["margin, NFE", "margin, wall", "verdict: NFE", "verdict: wall"]
+    lines = [
+        "## What we tried: the levers on validation seeds",
+        "",
+        "Issue 18's search for a reuse scheme above the plain frontier: the whole frontier of each env on validation "
+        "seeds (200000+), with every lever as extra Falcon points (`bash scripts/levers.sh`; the commands, plots and "
+        f"plain points are in [{Path(report).name}]({report})). Margin: success minus the best plain success with no "
+        "more compute per env step, in points; the verdict needs more than the point's CI half-width. Every point "
+        "tried is listed, the ones that lose included. The choice per env is the point above by both measures with "
+        "the largest margin; it alone is then run on the test seeds.",
+        "",
+    ]
+    for s in summaries:
+        rows = s["rows"]
+        chosen = chosen_lever(rows)
+        pick = (
+            f"**{chosen['label']}** ({success_cell(chosen['summary'])}, "
+            f"{100 * lever_margin(rows, chosen, 'nfe'):+.0f} points at "
+            f"{chosen['summary']['nfe_per_step']:.2f} NFE per env step)"
+            if chosen
+            else "none (no point is above the validation frontier by both measures): the paper's scheme stays"
+        )
+        t = s["tally"]
+        lines += [
+            f"{s['env']}: {len(rows)} points, seeds from {s['seeds']['first']}; Falcon and warm-start points above / "
+            f"on / below: NFE {t['nfe']['above']} / {t['nfe']['on']} / {t['nfe']['below']}, wall-clock "
+            f"{t['wall']['above']} / {t['wall']['on']} / {t['wall']['below']}. Choice: {pick}.",
+            "",
+        ]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in summaries:
+        rows = s["rows"]
+        pts = [r for r in rows if r["kind"] != "plain"]
+        for r in sorted(pts, key=lambda r: (-lever_margin(rows, r, "nfe"), r["summary"]["nfe_per_step"])):
+            m = r["summary"]
+            lines.append(
+                f"| {s['env']} | {r['label']} | {m['episodes']} | {success_cell(m)} | {m['nfe_per_step']:.2f} | "
+                f"{m['policy_ms_per_step']:.1f} | {100 * lever_margin(rows, r, 'nfe'):+.0f} | "
+                f"{100 * lever_margin(rows, r, 'wall'):+.0f} | {r['verdict']['nfe']} | {r['verdict']['wall']} |"
+            )
+    return lines
+
+
+def render_levers(text: str, levers: Path, report: str = "benchmarks/levers/LEVERS.md") -> str:
+    """``text`` with the "What we tried" block (``<!-- levers:all -->``) rendered from ``levers``' summaries;
+    unchanged when there are none."""
+    summaries = [json.loads(p.read_text()) for p in sorted(levers.glob("frontier_*.json"))]
+    if not summaries:
+        return text
+    return upsert_block(text, "levers", "all", levers_markdown(summaries, report))
 
 
 def render_frontiers(text: str, summaries: Path, assets: str = "benchmarks/") -> str:

@@ -1,22 +1,26 @@
 """Episodes per minute, process pool vs Ray, for the same episodes (issue: Ray within 10% of the pool).
 
-Runs `falcon eval` three times per case on both cores (2 workers x 1 thread): `--backend local`; `--backend ray`,
+Runs `falcon eval` three ways per case on both cores (2 workers x 1 thread): `--backend local`; `--backend ray`,
 which starts a local Ray instance for the command (its wall-clock includes that and the actors' start); and
 `--backend ray --address auto` against an instance started beforehand (`ray start --head --num-cpus 2`), as on a
-cluster. Writes benchmarks/backend_speed.json: each command's wall-clock, episodes per minute, and whether the runs
-hold the same episodes (timings aside).
-Usage: .venv/bin/python scripts/backend_speed.py [--smoke]   (run it with nothing else on the machine)
+cluster. Runs vary by 10-20% on this machine, so each case is repeated (`--repeats`, default 3) with the three ways
+in a rotating order (drift shared out), and the summary gives per way the median wall-clock and the median, lowest
+and highest ratio to the pool run of the same repeat. Writes benchmarks/backend_speed.json: each command's
+wall-clock, episodes per minute, whether the runs hold the same episodes (timings aside), and that summary.
+Usage: .venv/bin/python scripts/backend_speed.py [--smoke] [--repeats N]   (run it with nothing else on the machine)
 """
 
 from __future__ import annotations
 
 import json
+import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 CASES = [("lift", ["--solver", "ddim"]), ("pusht", ["--solver", "ddpm"])]
+BACKENDS = ("local", "ray", "ray-running")
 TIMING = {"wall_s", "max_rss_mb", "latency_ms", "falcon_ms", "score_net_ms"}
 
 
@@ -28,52 +32,82 @@ def strip(obj):
     return obj
 
 
+def run_once(env: str, opts: list[str], backend: str, episodes: int, out: Path) -> tuple[float, dict, str]:
+    """One `falcon eval` command: its wall-clock, its JSON record and its command line."""
+    path = out / f"{env}_{backend}.json"
+    cmd = [".venv/bin/falcon", "eval", env, *opts, "--episodes", str(episodes), "--json", str(path)]
+    cmd += ["--workers", "2", "--threads", "1", "--backend", backend.split("-")[0]]
+    if backend == "ray-running":
+        cmd += ["--address", "auto"]
+        subprocess.run(
+            [".venv/bin/ray", "start", "--head", "--num-cpus", "2", "--include-dashboard", "false"],
+            check=True,
+            capture_output=True,
+        )
+    t0 = time.perf_counter()
+    try:
+        subprocess.run(cmd, check=True, capture_output=True)
+    finally:
+        wall = time.perf_counter() - t0
+        if backend == "ray-running":
+            subprocess.run([".venv/bin/ray", "stop"], check=True, capture_output=True)
+    return wall, json.loads(path.read_text()), " ".join(cmd[1:])
+
+
 def main() -> None:
     smoke = "--smoke" in sys.argv
+    repeats = int(sys.argv[sys.argv.index("--repeats") + 1]) if "--repeats" in sys.argv else (1 if smoke else 3)
     episodes = 2 if smoke else 20
     out = Path("results/backend")
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, summary_rows = [], []
     for env, opts in CASES:
-        runs = {}
-        for backend in ("local", "ray", "ray-running"):
-            path = out / f"{env}_{backend}.json"
-            cmd = [".venv/bin/falcon", "eval", env, *opts, "--episodes", str(episodes), "--json", str(path)]
-            cmd += ["--workers", "2", "--threads", "1", "--backend", backend.split("-")[0]]
-            if backend == "ray-running":
-                cmd += ["--address", "auto"]
-                subprocess.run(
-                    [".venv/bin/ray", "start", "--head", "--num-cpus", "2", "--include-dashboard", "false"],
-                    check=True,
-                    capture_output=True,
-                )
-            t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True)
-            wall = time.perf_counter() - t0
-            if backend == "ray-running":
-                subprocess.run([".venv/bin/ray", "stop"], check=True, capture_output=True)
-            record = json.loads(path.read_text())
-            runs[backend] = (wall, record)
-            episode_s = sum(e["wall_s"] for r in record["runs"] for e in r["episodes"])
-            rows.append({
-                "env": env, "backend": backend, "command": " ".join(cmd[1:]), "episodes": episodes,
-                "wall_s": wall, "episodes_per_minute": 60 * episodes / wall, "episode_seconds": episode_s,
-            })  # fmt: skip
-            print(f"{env} {backend}: {wall:.1f} s, {60 * episodes / wall:.2f} episodes/min")
-        episodes_of = {b: strip([r["episodes"] for r in rec["runs"]]) for b, (_, rec) in runs.items()}
-        local = runs["local"][0]
-        for backend in ("ray", "ray-running"):
-            wall = runs[backend][0]
-            same = episodes_of[backend] == episodes_of["local"]
-            rows.append({
-                "env": env, "backend": backend, "same_episodes": same, "over_local": wall / local,
-                "overhead_s_per_episode": (wall - local) / episodes,
-            })  # fmt: skip
-            print(f"{env} {backend}: same episodes {same}, wall-clock / pool {wall / local:.3f}")
+        walls: dict[str, list[float]] = {b: [] for b in BACKENDS}
+        ratios: dict[str, list[float]] = {b: [] for b in BACKENDS[1:]}
+        for rep in range(repeats):
+            order = BACKENDS[rep % 3 :] + BACKENDS[: rep % 3]  # rotate: each way runs first, second and third
+            runs = {}
+            for backend in order:
+                wall, record, command = run_once(env, opts, backend, episodes, out)
+                runs[backend] = (wall, record)
+                walls[backend].append(wall)
+                episode_s = sum(e["wall_s"] for r in record["runs"] for e in r["episodes"])
+                rows.append({
+                    "env": env, "backend": backend, "repeat": rep, "command": command, "episodes": episodes,
+                    "wall_s": wall, "episodes_per_minute": 60 * episodes / wall, "episode_seconds": episode_s,
+                })  # fmt: skip
+                print(f"{env} {backend} (repeat {rep}): {wall:.1f} s, {60 * episodes / wall:.2f} episodes/min")
+            episodes_of = {b: strip([r["episodes"] for r in rec["runs"]]) for b, (_, rec) in runs.items()}
+            local = runs["local"][0]
+            for backend in BACKENDS[1:]:
+                wall = runs[backend][0]
+                same = episodes_of[backend] == episodes_of["local"]
+                ratios[backend].append(wall / local)
+                rows.append({
+                    "env": env, "backend": backend, "repeat": rep, "same_episodes": same, "over_local": wall / local,
+                    "overhead_s_per_episode": (wall - local) / episodes,
+                })  # fmt: skip
+                print(f"{env} {backend} (repeat {rep}): same episodes {same}, wall-clock / pool {wall / local:.3f}")
+        for backend in BACKENDS:
+            med = statistics.median(walls[backend])
+            entry = {"env": env, "backend": backend, "repeats": repeats, "median_wall_s": med}
+            entry["median_episodes_per_minute"] = 60 * episodes / med
+            if backend != "local":
+                r = ratios[backend]
+                entry |= {"median_over_local": statistics.median(r), "min_over_local": min(r), "max_over_local": max(r)}
+                entry["median_overhead_s_per_episode"] = (med - statistics.median(walls["local"])) / episodes
+            summary_rows.append(entry)
+            print(json.dumps(entry))
     if not smoke:
         from falcon_cli.bench.report import machine_description
 
-        summary = {"machine": machine_description(), "date": time.strftime("%Y-%m-%d"), "rows": rows}
+        summary = {
+            "machine": machine_description(),
+            "date": time.strftime("%Y-%m-%d"),
+            "command": " ".join([".venv/bin/python", "scripts/backend_speed.py", *sys.argv[1:]]),
+            "summary": summary_rows,
+            "rows": rows,
+        }
         Path("benchmarks/backend_speed.json").write_text(json.dumps(summary, indent=1) + "\n")
         print("wrote benchmarks/backend_speed.json")
 

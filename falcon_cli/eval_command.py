@@ -56,6 +56,7 @@ class EvalOptions:
     max_scored: int | None = None
     recent_only: bool | None = None
     action_steps: int | None = None
+    warm_start: int | None = None  # steps: the warm-start arm instead of Falcon's
     protocol: str = "success"
     episodes: int = 50
     seed: int = TEST_SEED_START
@@ -96,6 +97,24 @@ def tuned_defaults(opts: EvalOptions, policy: Any) -> EvalOptions:
     )
 
 
+def warm_start_arm(solver: str, steps: int, warm_steps: int, extra: dict) -> RunSpec:
+    """The warm-start arm of ``--warm-start K``: every decision after the first restarts from the previous chunk,
+    shifted by the executed actions and renoised, and runs the base solver's last ``K`` steps (no scoring call);
+    a one-line error for ``K`` above the solver's steps.
+
+    >>> warm_start_arm("ddim", 16, 2, {}).label
+    'ddim-16 warm start 2'
+    >>> warm_start_arm("ddim", 16, 20, {})
+    Traceback (most recent call last):
+    ...
+    click.exceptions.BadParameter: --warm-start must be at most the solver's 16 steps, got 20
+    """
+    if warm_steps > steps:
+        raise typer.BadParameter(f"--warm-start must be at most the solver's {steps} steps, got {warm_steps}")
+    warm = {"steps": warm_steps, "source": "chunk"}
+    return RunSpec(solver, steps, None, f"{solver}-{steps} warm start {warm_steps}", dict(extra), warm)
+
+
 def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     """Run the arms of one `falcon eval ENV`, print the report, write the JSON; return (arm, summary) rows."""
     task = get_task(env)  # an unknown env or task is named before anything else
@@ -105,6 +124,10 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     policy = load_checked(env, ckpt)
     if opts.solver is None and (best := best_of(policy.config)) is not None:
         console.print(f"the checkpoint's tuned configuration (falcon tune --write): {best.label}")
+    if opts.warm_start is not None:
+        if opts.falcon:
+            raise typer.BadParameter("--warm-start replaces Falcon: leave --falcon out (or give --no-falcon)")
+        opts = replace(opts, falcon=False)
     opts = tuned_defaults(opts, policy)
     key = solver_key(opts.solver)
     n = solver_steps(key, policy, opts.steps)
@@ -113,11 +136,13 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
     extra = {} if action_steps is None else {"action_steps": check_action_steps(policy, action_steps)}
     if opts.protocol != "success":  # absent for the default, so earlier episode logs still resume
         extra["protocol"] = opts.protocol
-    arms = []
-    if opts.compare or not opts.falcon:  # opts.falcon is resolved (True / False) by tuned_defaults
-        arms.append(RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra)))
-    if opts.compare or opts.falcon:
-        arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
+    plain = RunSpec(key, n, None, f"{key}-{n}", extra=dict(extra))
+    if opts.warm_start is not None:
+        arms = [plain] * opts.compare + [warm_start_arm(key, n, opts.warm_start, extra)]
+    else:  # opts.falcon is resolved (True / False) by tuned_defaults
+        arms = [plain] if opts.compare or not opts.falcon else []
+        if opts.compare or opts.falcon:
+            arms.append(RunSpec(key, n, params, f"{key}-{n} + Falcon", extra=dict(extra)))
     seeds = list(range(opts.seed, opts.seed + opts.episodes))
     json_path = opts.json_path
     log = Path(str(json_path) + ".episodes.jsonl") if json_path else Path(f"results/eval_{slug(env)}.episodes.jsonl")
@@ -143,7 +168,8 @@ def run_eval(env: str, opts: EvalOptions) -> list[tuple[RunSpec, dict]]:
             eps = run_arm(env, str(ckpt), spec, seeds, opts.workers, log, opts.resume, video, progress, opts.threads)
             summary = summarize(eps, n, task.modes)
             rows.append((spec, summary))
-            runs.append({"solver": key, "steps": n, "falcon": spec.falcon, "summary": summary, "episodes": eps})
+            run = {"solver": key, "steps": n, "falcon": spec.falcon, "summary": summary, "episodes": eps}
+            runs.append(run | ({"warm_start": spec.warm} if spec.warm else {}))
     compared = None
     if task.modes and opts.compare:
         compared = compare_modes(runs[0]["episodes"], runs[1]["episodes"], task.modes)
@@ -219,10 +245,13 @@ def eval_command(
     max_scored: o.MaxScored = None,
     recent_only: o.RecentOnly = None,
     action_steps: o.ActionSteps = None,
+    warm_start: o.WarmStart = None,
     protocol: o.Protocol = "success",
     episodes: o.Episodes = 50,
     seed: o.Seed = TEST_SEED_START,
-    compare: Annotated[bool, typer.Option(help="Run plain and Falcon on the same seeds, side by side.")] = False,
+    compare: Annotated[
+        bool, typer.Option(help="Run plain and Falcon (or the warm start) on the same seeds, side by side.")
+    ] = False,
     json_path: Annotated[Path | None, typer.Option("--json", help="Write the full results as JSON here.")] = None,
     resume: Annotated[
         bool, typer.Option(help="Skip episodes already in the JSON-lines log and finish the run.")

@@ -25,7 +25,7 @@ def show(
     table.add_column("measure")
     for spec, _ in rows:
         table.add_column(spec.label, justify="right")
-    plain = {spec.solver: s for spec, s in rows if spec.falcon is None}
+    plain = {spec.solver: s for spec, s in rows if spec.falcon is None and spec.warm is None}
 
     def wall(spec: RunSpec, s: dict) -> str:
         base = plain.get(spec.solver)

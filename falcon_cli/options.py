@@ -58,6 +58,15 @@ ActionSteps = Annotated[
     typer.Option(min=1, help="T_a: actions executed per chunk (default: the checkpoint's; fewer = more closed-loop)."),
 ]
 
+WarmStart = Annotated[
+    int | None,
+    typer.Option(
+        min=1,
+        help="Warm start instead of Falcon: each decision after the first restarts from the previous chunk, shifted "
+        "and renoised, with this many solver steps (no scoring call).",
+    ),
+]
+
 
 def _protocol(name: str) -> str:
     """``success`` or ``paper`` (any case), else a one-line error."""

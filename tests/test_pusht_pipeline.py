@@ -63,6 +63,28 @@ def test_eval_compare_on_bundled_checkpoint(tmp_path):
     assert decisions[0]["nfe"] == 8 and all(d["nfe"] == d["nfe_denoise"] + d["nfe_score"] for d in decisions)
 
 
+def test_eval_warm_start_runs_beside_plain_and_refuses_what_it_cannot_do(tmp_path):
+    """``--warm-start K``: the warm-start arm instead of Falcon's (K solver steps after a first full chain, no scoring
+    call), with ``--compare`` beside plain on the same seeds; K above the solver's steps, or Falcon asked for too,
+    is a one-line error with exit code 2."""
+    out = tmp_path / "warm.json"
+    result = _ok(["eval", "pusht", "--episodes", "1", "--warm-start", "2", "--compare", "--json", str(out), *FAST])
+    assert "ddim-8 warm start 2" in result.output and "Falcon parameters" not in result.output
+    plain, warm = json.loads(out.read_text())["runs"]
+    assert "warm_start" not in plain and warm["warm_start"] == {"steps": 2, "source": "chunk"}
+    assert plain["falcon"] is None and warm["falcon"] is None
+    decisions = warm["episodes"][0]["decisions"]
+    assert [d["nfe"] for d in decisions[:3]] == [8, 2, 2] and decisions[1]["source_step"] == 0
+    assert all(d["nfe_score"] == 0 for d in decisions)
+    assert warm["summary"]["nfe_mean"] < plain["summary"]["nfe_mean"] == 8.0
+    for args, words in (
+        (["--warm-start", "9"], "at most the solver's 8 steps, got 9"),
+        (["--warm-start", "2", "--falcon"], "--warm-start replaces Falcon"),
+    ):
+        bad = runner.invoke(app, ["eval", "pusht", "--episodes", "1", *FAST, *args])
+        assert bad.exit_code == 2 and words in " ".join(bad.output.replace("│", " ").split()), bad.output
+
+
 def test_resume_keeps_finished_episodes(tmp_path):
     out = tmp_path / "eval.json"
     _ok(["eval", "pusht", "--episodes", "2", "--no-falcon", "--json", str(out), *FAST])

@@ -104,10 +104,11 @@ def warm_start_arm(solver: str, steps: int, warm_steps: int, extra: dict) -> Run
 
     >>> warm_start_arm("ddim", 16, 2, {}).label
     'ddim-16 warm start 2'
-    >>> warm_start_arm("ddim", 16, 20, {})
-    Traceback (most recent call last):
-    ...
-    click.exceptions.BadParameter: --warm-start must be at most the solver's 16 steps, got 20
+    >>> try:
+    ...     warm_start_arm("ddim", 16, 20, {})
+    ... except typer.BadParameter as e:
+    ...     print(e)
+    --warm-start must be at most the solver's 16 steps, got 20
     """
     if warm_steps > steps:
         raise typer.BadParameter(f"--warm-start must be at most the solver's {steps} steps, got {warm_steps}")

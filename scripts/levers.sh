@@ -22,7 +22,7 @@ V=(--variant max_scored=2 --variant recent_only=true --variant recent_only=true,
    --variant base=ddim-8,recent_only=true --variant base=ddim-4)
 for env in $ENVS; do
   # Falcon on DDPM-100 is left out where the best plain success is 98% or more (PushT, Lift, Can on the test seeds):
-  # there it costs 3-25x the cheapest plain point with that success, and above it is out of reach (a point must
+  # there it costs 3-15x the cheapest plain point with that success, and above it is out of reach (a point must
   # beat the best plain success by more than its CI half-width, 3.6 points at 50 of 50).
   case "$env" in
     pusht | lift | can) bases=${BASES:-ddim-16,dpmsolver++-16} ;;

@@ -246,7 +246,17 @@ def test_the_levers_record_lists_every_point_tried_and_computes_the_choice(tmp_p
     table = [line for line in lines if line.startswith("| pusht |")]
     assert [line.split(" | ")[1] for line in table] == ["falcon above", "falcon on", "warm below"]
     assert "| +30 | +10 | above | above |" in table[0]  # 100% vs ddim-4's 70% (NFE) and ddim-16's 90% (wall)
-    assert "Choice: **falcon above** (100% (84%-100%), +30 points at 0.60 NFE per env step)." in "\n".join(lines)
+    assert "Choice: **falcon above** (100% (84%-100%), +30 points at 0.60 NFE per env step). Not yet" in "\n".join(
+        lines
+    )
+    test = json.loads(json.dumps(summary))  # the same point on the test seeds, where it does worse
+    test["rows"][4]["summary"].update(success_rate=0.7, success_ci95=list(wilson(14, 20)))
+    add_verdicts(test["rows"])
+    text = "\n".join(levers_markdown([summary], tests={"pusht": test}))
+    assert (
+        "On the test seeds (20 from 200000, the committed frontier): 70% (48%-85%) at 0.60 NFE per env step, " in text
+    )
+    assert "+0 points, verdict on (NFE) / below (wall-clock)." in text
     rows[4]["verdict"]["wall"] = "on"
     assert chosen_lever(rows) is None
     assert "Choice: none" in "\n".join(levers_markdown([summary]))

@@ -451,10 +451,27 @@ def chosen_lever(rows: list[dict]) -> dict | None:
     return max(above, key=lambda r: (lever_margin(rows, r, "nfe"), -r["summary"]["nfe_per_step"]))
 
 
-def levers_markdown(summaries: list[dict], report: str = "benchmarks/levers/LEVERS.md") -> list[str]:
+def test_result(chosen: dict, test: dict | None) -> str:
+    """The chosen point on the test seeds, from the env's committed test-seed frontier (same label), in words."""
+    row = next((r for r in (test or {}).get("rows", []) if r["label"] == chosen["label"]), None)
+    if row is None:
+        return " Not yet measured on the test seeds (`falcon bench frontier ENV --variant ...`)."
+    m = row["summary"]
+    margin = 100 * lever_margin(test["rows"], row, "nfe")
+    return (
+        f" On the test seeds ({m['episodes']} from {test['seeds']['first']}, the committed frontier): "
+        f"{success_cell(m)} at {m['nfe_per_step']:.2f} NFE per env step, {margin:+.0f} points, "
+        f"verdict {row['verdict']['nfe']} (NFE) / {row['verdict']['wall']} (wall-clock)."
+    )
+
+
+def levers_markdown(
+    summaries: list[dict], report: str = "benchmarks/levers/LEVERS.md", tests: dict[str, dict] | None = None
+) -> list[str]:
     """Issue 18's record on validation seeds ("What we tried"): every Falcon and warm-start point of each env's
     lever run, its margin over the validation plain frontier and its verdicts, best first, and the computed
-    choice per env (``chosen_lever``), from ``benchmarks/levers/frontier_ENV.json``."""
+    choice per env (``chosen_lever``) with its test-seed result where the env's test frontier (``tests``, by env)
+    has that point; from ``benchmarks/levers/frontier_ENV.json``."""
     if not summaries:
         return []
     head = ["env", "point", "seeds", "success (95% CI)", "NFE / env step", "policy ms / env step"]
@@ -480,6 +497,8 @@ def levers_markdown(summaries: list[dict], report: str = "benchmarks/levers/LEVE
             if chosen
             else "none (no point is above the validation frontier by both measures): the paper's scheme stays"
         )
+        if chosen:
+            pick += "." + test_result(chosen, (tests or {}).get(s["env"])).rstrip(".")
         t = s["tally"]
         lines += [
             f"{s['env']}: {len(rows)} points, seeds from {s['seeds']['first']}; Falcon and warm-start points above / "
@@ -507,7 +526,11 @@ def render_levers(text: str, levers: Path, report: str = "benchmarks/levers/LEVE
     summaries = [json.loads(p.read_text()) for p in sorted(levers.glob("frontier_*.json"))]
     if not summaries:
         return text
-    return upsert_block(text, "levers", "all", levers_markdown(summaries, report))
+    tests = {}
+    for path in sorted(levers.parent.glob("frontier_*.json")):  # the test-seed frontiers beside the lever runs
+        summary = json.loads(path.read_text())
+        tests[summary["env"]] = summary
+    return upsert_block(text, "levers", "all", levers_markdown(summaries, report, tests))
 
 
 def render_frontiers(text: str, summaries: Path, assets: str = "benchmarks/") -> str:

@@ -271,15 +271,10 @@ def best_plain(rows: list[dict]) -> tuple[float, list[dict]]:
 def best_point(rows: list[dict], kind: str) -> str:
     """The ``kind`` point with the largest margin over the plain frontier at its NFE per env step (the cheaper one
     among equals), as the overview prints it; ``-`` when the run has none."""
-    from .frontier import frontier_success
-
     pts = [r for r in rows if r["kind"] == kind]
     if not pts:
         return "-"
-    margin = {
-        r["label"]: r["summary"]["success_rate"] - frontier_success(rows, "nfe", r["summary"]["nfe_per_step"])
-        for r in pts
-    }
+    margin = {r["label"]: lever_margin(rows, r, "nfe") for r in pts}
     r = max(pts, key=lambda r: (margin[r["label"]], -r["summary"]["nfe_per_step"]))
     return (
         f"{r['label']}: {success_cell(r['summary'])}, {100 * margin[r['label']]:+.0f} points, "
@@ -451,7 +446,7 @@ def chosen_lever(rows: list[dict]) -> dict | None:
     return max(above, key=lambda r: (lever_margin(rows, r, "nfe"), -r["summary"]["nfe_per_step"]))
 
 
-def test_result(chosen: dict, test: dict | None) -> str:
+def on_test_seeds(chosen: dict, test: dict | None) -> str:
     """The chosen point on the test seeds, from the env's committed test-seed frontier (same label), in words."""
     row = next((r for r in (test or {}).get("rows", []) if r["label"] == chosen["label"]), None)
     if row is None:
@@ -498,7 +493,7 @@ def levers_markdown(
             else "none (no point is above the validation frontier by both measures): the paper's scheme stays"
         )
         if chosen:
-            pick += "." + test_result(chosen, (tests or {}).get(s["env"])).rstrip(".")
+            pick += "." + on_test_seeds(chosen, (tests or {}).get(s["env"])).rstrip(".")
         t = s["tally"]
         lines += [
             f"{s['env']}: {len(rows)} points, seeds from {s['seeds']['first']}; Falcon and warm-start points above / "

@@ -75,7 +75,8 @@ class EvalOptions:
 
 def tuned_defaults(opts: EvalOptions, policy: Any) -> EvalOptions:
     """``opts`` with what the user left unset resolved: without ``--solver``, the checkpoint's tuned configuration
-    (``falcon tune --write``: solver, steps, T_a, Falcon on or off) if it has one, else DDPM with Falcon on.
+    (``falcon tune --write``: solver, steps, T_a, Falcon on or off, the warm start's K) if it has one, else DDPM
+    with Falcon on. ``--falcon`` over a tuned warm start runs Falcon on its base solver instead.
 
     >>> class P: config = {"tuning": {"best": {"kind": "plain", "solver": "ddim", "steps": 8, "action_steps": 4}}}
     >>> o = tuned_defaults(EvalOptions(), P())
@@ -84,16 +85,23 @@ def tuned_defaults(opts: EvalOptions, policy: Any) -> EvalOptions:
     >>> o = tuned_defaults(EvalOptions(solver="ddpm"), P())  # a solver given: the tuned record is not used
     >>> o.solver, o.steps, o.falcon
     ('ddpm', None, True)
+    >>> P.config = {"tuning": {"best": {"kind": "warm start", "solver": "ddim", "steps": 16, "action_steps": 8,
+    ...                                 "warm": {"steps": 4, "source": "chunk"}}}}
+    >>> o = tuned_defaults(EvalOptions(), P())
+    >>> o.solver, o.steps, o.falcon, o.warm_start
+    ('ddim', 16, False, 4)
     """
     best = best_of(policy.config) if opts.solver is None else None
     if best is None:
         return replace(opts, solver=opts.solver or "ddpm", falcon=True if opts.falcon is None else opts.falcon)
+    warm = best.warm["steps"] if best.warm and opts.falcon is not True else None
     return replace(
         opts,
         solver=best.solver,
         steps=opts.steps or best.steps,
         action_steps=opts.action_steps or best.action_steps,
         falcon=(best.falcon is not None) if opts.falcon is None else opts.falcon,
+        warm_start=opts.warm_start or warm,
     )
 
 

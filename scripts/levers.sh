@@ -23,9 +23,11 @@ V=(--variant max_scored=2 --variant recent_only=true --variant recent_only=true,
 for env in $ENVS; do
   # Falcon on DDPM-100 is left out where the best plain success is 98% or more (PushT, Lift, Can on the test seeds):
   # there it costs 3-15x the cheapest plain point with that success, and above it is out of reach (a point must
-  # beat the best plain success by more than its CI half-width, 3.6 points at 50 of 50).
+  # beat the best plain success by more than its CI half-width, 3.6 points at 50 of 50). BlockPush too: on the test
+  # seeds its three DDPM-100 Falcon points scored 70-80% at 11-32 NFE per env step, 2-6x plain DDPM-10's 95% at 5.0
+  # (above would need about 100%), and at T_a 2 they are the run's dearest points (an hour of both cores).
   case "$env" in
-    pusht | lift | can) bases=${BASES:-ddim-16,dpmsolver++-16} ;;
+    pusht | lift | can | blockpush) bases=${BASES:-ddim-16,dpmsolver++-16} ;;
     *) bases=${BASES:-ddpm-100,ddim-16,dpmsolver++-16} ;;
   esac
   .venv/bin/falcon bench frontier "$env" --seed 200000 --bases "$bases" "${V[@]}" --out "$OUT" \

@@ -33,6 +33,7 @@ MODULES = [
     "falcon_cli.bench.report",
     "falcon_cli.bench.frontier",
     "falcon_cli.bench.protocol",
+    "falcon_cli.bench.quality",
     "falcon_cli.eval_command",
     "falcon_cli.tune.paired",
     "falcon_cli.tune.space",

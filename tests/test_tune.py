@@ -119,8 +119,9 @@ def test_tune_smoke_resumes_writes_the_winner_and_eval_runs_it(tmp_path):
     if best["falcon"]:
         assert policy.config["falcon"][best["solver"]] == best["falcon"]
     opts = tuned_defaults(EvalOptions(), policy)
-    assert (opts.solver, opts.steps, opts.action_steps, opts.falcon) == (
+    assert (opts.solver, opts.steps, opts.action_steps, opts.falcon, opts.warm_start) == (
         best["solver"], best["steps"], best["action_steps"], best["falcon"] is not None,
+        (best["warm"] or {}).get("steps"),
     )  # fmt: skip
 
 
@@ -138,3 +139,16 @@ def test_tune_refuses_test_seeds_and_bad_options(tmp_path):
         result = CliRunner().invoke(app, ["tune", "pusht", "--out", str(tmp_path), *args])
         assert result.exit_code == 2 and "Traceback" not in result.output, result.output
         assert words in " ".join(result.output.replace("│", " ").split()), result.output
+
+
+def test_the_space_names_the_warm_start_and_round_trips_it():
+    """Without Falcon a trial is plain or the chunk warm start (K below the solver's steps); ``params_of`` names a
+    warm start so that ``suggest`` gives it back (how the enqueued warm starts enter a study)."""
+    optuna = pytest.importorskip("optuna")
+    from falcon_cli.tune.space import params_of, suggest
+
+    warm = Point("warm start", "ddim", 16, 8, warm={"steps": 4, "source": "chunk"})
+    rec = {s: {"epsilon": 0.05, "delta": 0.1, "kappa": 1.0, "dist": "rms"} for s in ("ddpm", "ddim", "dpmsolver++")}
+    assert suggest(optuna.trial.FixedTrial(params_of(warm)), rec, 8, 100) == warm
+    whole = {"solver": "ddim", "steps_ddim": 8, "action_steps": 8, "falcon": False, "warm_start": 8}
+    assert suggest(optuna.trial.FixedTrial(whole), rec, 8, 100) == Point("plain", "ddim", 8, 8)  # K = steps: plain

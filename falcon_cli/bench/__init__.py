@@ -1,5 +1,6 @@
 """``falcon bench``: plain vs Falcon vs equal-NFE and warm-start baselines on the bundled checkpoints; the compute
-frontier (``frontier``) and the paper-protocol comparison (``protocol``).
+frontier (``frontier``), the paper-protocol comparison (``protocol``) and reuse along a training ladder
+(``quality``).
 
 For each env and base solver, five arms on the same seeds: the plain solver; Falcon with the checkpoint's
 recommended parameters in the paper's scheme (``shift=False``) and time-aligned (``shift=True``); the same solver
@@ -8,7 +9,7 @@ previous chunk shifted by T_a and noised to the timestep that leaves that many s
 plots and a generated ``BENCHMARKS.md``; every episode is logged as it ends, so an interrupted run resumes.
 
 By concern: ``arms`` runs them, ``report`` renders tables and checks, ``plots`` draws, ``run``, ``ablate``,
-``frontier`` and ``protocol`` are the commands.
+``frontier``, ``protocol`` and ``quality`` are the commands.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from .ablate import ABLATE_PARAMS, ablate
 from .arms import ARMS
 from .frontier import frontier
 from .protocol import protocol
+from .quality import quality
 from .report import ablation_markdown, paper_figure
 from .run import parse_steps, run
 
@@ -37,11 +39,13 @@ class _DefaultRun(TyperGroup):
 bench_app = typer.Typer(
     cls=_DefaultRun,
     help="Benchmark: `falcon bench [ENV ...]` (five arms per solver, BENCHMARKS.md), `falcon bench ablate ENV`, "
-    "`falcon bench frontier [ENV ...]` (success vs compute per env step) and `falcon bench protocol [ENV ...]`.",
+    "`falcon bench frontier [ENV ...]` (success vs compute per env step), `falcon bench protocol [ENV ...]` and "
+    "`falcon bench quality ENV --ckpt A --ckpt B ...` (reuse along a training ladder).",
 )
 bench_app.command("run")(run)
 bench_app.command("ablate")(ablate)
 bench_app.command("frontier")(frontier)
 bench_app.command("protocol")(protocol)
+bench_app.command("quality")(quality)
 
 __all__ = ["ABLATE_PARAMS", "ARMS", "ablation_markdown", "bench_app", "bundled_envs", "paper_figure", "parse_steps"]

@@ -168,7 +168,7 @@ def blocks(text: str, kind: str) -> dict[str, str]:
     return {m.group(1): m.group(0) for m in pat.finditer(text)}
 
 
-KEPT_BLOCKS = ("protocol", "frontiers", "frontier", "levers")
+KEPT_BLOCKS = ("protocol", "frontiers", "frontier", "levers", "quality")
 
 FRONTIER_HEADER = [
     "point",
@@ -414,8 +414,10 @@ def render_committed(text: str, summaries: Path, assets: str = "benchmarks/") ->
     protocols = [json.loads(p.read_text()) for p in sorted(summaries.glob("protocol_*.json"))]
     if protocols:
         text = upsert_block(text, "protocol", "all", protocol_markdown(protocols))
+    from .quality import render_quality  # it renders with this module's helpers
+
     text = render_levers(text, summaries / "levers", f"{assets}levers/LEVERS.md")
-    return render_frontiers(text, summaries, assets)
+    return render_quality(render_frontiers(text, summaries, assets), summaries)
 
 
 def lever_margin(rows: list[dict], row: dict, measure: str) -> float:

@@ -119,6 +119,7 @@ def tune(
     recommended = {s: falcon_params(policy, s, {}) for s in ("ddpm", "ddim", "dpmsolver++")}
     hand = [Point("Falcon", s, n, ta, recommended[s], setting="hand-tuned") for s, n in (("ddim", 16), ("ddpm", k))]
     hand.append(Point("Falcon", "dpmsolver++", 16, ta, recommended["dpmsolver++"], setting="hand-tuned"))
+    hand += [Point("warm start", "ddim", 16, ta, warm={"steps": w, "source": "chunk"}) for w in (2, 4)]
     known = [params_of(p) for p in [ref_point, *hand] if in_space(p, ta, k)]
     extra = smoke_extra(SMOKE["horizon"] if smoke else None)
     log = out / "episodes.jsonl"

@@ -1,10 +1,10 @@
 """``falcon tune --write``: the winner becomes the checkpoint's recommended configuration.
 
 ``config.json`` gains a ``tuning`` key: the winning configuration (``best``: solver, steps, T_a, Falcon's parameters
-or null for a plain solver) and how it was found (objective, reference, seeds, trials, date, machine, command). For a
-Falcon winner, its parameters also become the checkpoint's recommended ones for that solver (``falcon.SOLVER``), the
-values ``falcon eval`` uses when no option overrides them; ``falcon eval ENV`` with no ``--solver`` runs the
-winning configuration (``tuned_defaults``).
+or null for a plain solver, the warm start's K or null) and how it was found (objective, reference, seeds, trials,
+date, machine, command). For a Falcon winner, its parameters also become the checkpoint's recommended ones for that
+solver (``falcon.SOLVER``), the values ``falcon eval`` uses when no option overrides them; ``falcon eval ENV`` with
+no ``--solver`` runs the winning configuration (``tuned_defaults``).
 """
 
 from __future__ import annotations

@@ -47,7 +47,7 @@ def plot_trials(path: Path, env: str, records: list[dict], reference: dict, best
         if not r["last_rung"]:
             continue
         s = r["last_rung"]["summary"]
-        colour = "C1" if r["point"]["falcon"] else "C0"
+        colour = "C1" if r["point"]["falcon"] else "C2" if r["point"].get("warm") else "C0"
         kept = r["verdict"] == "kept"
         ax.plot(s[key], s["success_rate"], "o", color=colour, mfc=colour if kept else "none", ms=6, alpha=0.8)
     ref = reference["summary"]
@@ -56,6 +56,7 @@ def plot_trials(path: Path, env: str, records: list[dict], reference: dict, best
         s = best["last_rung"]["summary"]
         ax.plot(s[key], s["success_rate"], "r*", ms=14, label=f"winner: {best['label']}")
     ax.plot([], [], "o", color="C0", label="plain")
+    ax.plot([], [], "o", color="C2", label="warm start")
     ax.plot([], [], "o", color="C1", label="Falcon (hollow: dropped)")
     ax.set_xscale("log")
     ax.set_xlabel(f"{unit} (log)")

@@ -5,7 +5,9 @@ parameters or none. Optuna suggests one per trial (``suggest``); ``params_of`` t
 reference, the checkpoint's hand-tuned Falcon) back into the trial parameters that name it, so it can be enqueued
 and the search starts from what a user has today. Falcon's delta, kappa and distance stay at the checkpoint's
 recommended values (the paper's defaults); epsilon, k_min, shift, buffer_size, score_stride and the CPU-aware
-``max_scored`` and ``recent_only`` are searched.
+``max_scored`` and ``recent_only`` are searched. Without Falcon, a configuration is plain or the chunk warm start
+(``warm_start`` K > 0: each decision after the first runs the solver's last K steps from the previous chunk, no
+scoring call), the one reuse scheme above the plain frontier on some of our tasks (``BENCHMARKS.md``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ K_MIN_STEP = 10
 BUFFER_SIZES = (10, 50, 200)
 SCORE_STRIDES = (1, 2)
 MAX_SCORED = (0, 2, 4, 8)  # 0: every eligible latent (the CPU-aware cap of the scoring call otherwise)
+WARM_STEPS = (0, 2, 4, 8)  # 0: plain; K >= the solver's steps is plain too (the whole grid from noise)
 SOLVERS = tuple(PLAIN_STEPS)
 
 
@@ -58,6 +61,9 @@ def suggest(trial: Any, recommended: dict[str, dict], action_steps: int, train_s
     steps = trial.suggest_categorical(f"steps_{solver}", steps_choices(solver, train_steps))
     ta = trial.suggest_categorical("action_steps", action_steps_choices(action_steps))
     if not trial.suggest_categorical("falcon", (False, True)):
+        warm = trial.suggest_categorical("warm_start", WARM_STEPS)
+        if 0 < warm < steps:
+            return Point("warm start", solver, steps, ta, warm={"steps": warm, "source": "chunk"})
         return Point("plain", solver, steps, ta)
     params = dict(recommended[solver])
     params["epsilon"] = trial.suggest_float("epsilon", *EPSILON, log=True)
@@ -74,7 +80,9 @@ def params_of(point: Point) -> dict[str, Any]:
     """The trial parameters that make ``suggest`` return ``point`` (to enqueue a known configuration).
 
     >>> params_of(Point("plain", "ddpm", 100, 8))
-    {'solver': 'ddpm', 'steps_ddpm': 100, 'action_steps': 8, 'falcon': False}
+    {'solver': 'ddpm', 'steps_ddpm': 100, 'action_steps': 8, 'falcon': False, 'warm_start': 0}
+    >>> params_of(Point("warm start", "ddim", 16, 8, warm={"steps": 4, "source": "chunk"}))["warm_start"]
+    4
     """
     out: dict[str, Any] = {
         "solver": point.solver,
@@ -82,6 +90,8 @@ def params_of(point: Point) -> dict[str, Any]:
         "action_steps": point.action_steps,
         "falcon": point.falcon is not None,
     }
+    if point.falcon is None:
+        out["warm_start"] = point.warm["steps"] if point.warm else 0
     if point.falcon is not None:
         f = FalconConfig(**point.falcon)
         for k in ("epsilon", "k_min", "shift", "buffer_size", "score_stride", "max_scored", "recent_only"):
@@ -94,10 +104,15 @@ def in_space(point: Point, action_steps: int, train_steps: int) -> bool:
 
     >>> in_space(Point("plain", "ddim", 16, 8), 8, 100), in_space(Point("plain", "ddim", 5, 8), 8, 100)
     (True, False)
+    >>> in_space(Point("warm start", "ddim", 16, 8, warm={"steps": 3, "source": "chunk"}), 8, 100)
+    False
     """
     ok = point.steps in steps_choices(point.solver, train_steps) and point.action_steps in action_steps_choices(
         action_steps
     )
+    if point.warm is not None:
+        ok = ok and point.warm.get("source", "chunk") == "chunk" and point.warm["steps"] in WARM_STEPS[1:]
+        return ok and point.warm["steps"] < point.steps
     if point.falcon is None or not ok:
         return ok
     f = point.falcon

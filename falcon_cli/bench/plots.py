@@ -71,10 +71,14 @@ def plot_ablation(png: Path, env: str, solver: str, steps: int, param: str, rows
     plt.close(fig)
 
 
+LABEL_BELOW = 8  # the most points below the frontier a panel labels (a test-seed frontier has at most 9)
+
+
 def plot_frontier(path: Path, summary: dict) -> None:
     """Success vs NFE per env step and vs the agent's wall-clock per env step: plain points with the plain frontier
-    as a step line, Falcon and warm-start points on top, one colour per kind; the points above or below the frontier
-    are labelled (those on it are many and would hide each other)."""
+    as a step line, Falcon and warm-start points on top, one colour per kind; the points above the frontier are
+    labelled, and those below where there are at most ``LABEL_BELOW`` of them (the points on it, or a lever run's
+    many below it, would hide each other: the table lists every point)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -92,6 +96,8 @@ def plot_frontier(path: Path, summary: dict) -> None:
         if xs:
             right = max(r["summary"][key] for r in rows) * 1.5
             ax.step([*xs, right], [*ys, ys[-1]], where="post", color="0.3", lw=1.2, label="plain frontier")
+        below = sum(r["kind"] != "plain" and r.get("verdict", {}).get(measure) == "below" for r in rows)
+        labelled = {"above", "below"} if below <= LABEL_BELOW else {"above"}
         for kind, (marker, colour) in style.items():
             pts = [r for r in rows if r["kind"] == kind]
             for i, r in enumerate(pts):
@@ -102,8 +108,8 @@ def plot_frontier(path: Path, summary: dict) -> None:
                     fmt=marker, color=colour, ms=10 if kind == "Falcon" else 6, capsize=2, alpha=0.85,
                     label=kind if i == 0 else None,
                 )  # fmt: skip
-                if kind != "plain" and r.get("verdict", {}).get(measure) in ("above", "below"):
-                    ax.annotate(  # only the points off the frontier: the table lists every point
+                if kind != "plain" and r.get("verdict", {}).get(measure) in labelled:
+                    ax.annotate(
                         f"{r['label'].split(',')[0]}, T_a {r['action_steps']}", (s[key], s["success_rate"]),
                         fontsize=6, alpha=0.8, xytext=(4, -8), textcoords="offset points",
                     )  # fmt: skip

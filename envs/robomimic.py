@@ -251,7 +251,13 @@ _PAPER = {
     "tool_hang": {"ddpm": 2.86},
 }
 _PAPER_STEPS = {"ddpm": 100, "ddim": 16, "dpmsolver++": 16}
-_EXPERTS = ("lift", "can", "square")  # transport and tool_hang have no scripted expert (yet)
+# the scripted experts (privileged state), module:function; tool_hang has none yet
+_EXPERTS = {
+    "lift": "envs.robomimic_expert:expert_episode",
+    "can": "envs.robomimic_expert:expert_episode",
+    "square": "envs.robomimic_expert:expert_episode",
+    "transport": "envs.transport_expert:expert_episode",
+}
 _ENV_IDS = {"lift": "Lift", "can": "Can", "square": "Square", "transport": "Transport", "tool_hang": "ToolHang"}
 
 
@@ -269,9 +275,9 @@ def _task(name: str) -> TaskSpec:
         env_kwargs={"terminate_on_success": True},
         paper_env_kwargs={"terminate_on_success": False},  # DP's runner: robomimic envs are never done
         register_kwargs={"task": name},
-        expert="envs.robomimic_expert:expert_episode" if name in _EXPERTS else None,
+        expert=_EXPERTS.get(name),
         expert_args=(name,),
-        expert_name=f"{name.capitalize()}Expert (phase-based, privileged state)",
+        expert_name=f"{name.capitalize()}Expert ({'two-arm, ' if suite.two_arm else ''}phase-based, privileged state)",
         dp_tasks=(f"{name}_lowdim",),
         paper={s: {"steps": _PAPER_STEPS[s], "speedup": v} for s, v in _PAPER[name].items()},
     )

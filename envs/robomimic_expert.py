@@ -1,4 +1,5 @@
-"""Phase-based scripted experts for RoboMimic Lift, Can and Square, from privileged robosuite state.
+"""Phase-based scripted experts for RoboMimic Lift, Can and Square, from privileged robosuite state (the hand
+machinery also drives each of Transport's two arms: envs/transport_expert.py).
 
 Each expert picks a target pose for the grip site (position, pointing straight down, a yaw chosen per phase)
 and a gripper command, and turns it into an OSC_POSE delta action (docs/envs.md section 4): actions
@@ -11,6 +12,9 @@ gripper command is -1 (open) or +1 (closed) and switches once per grasp and once
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -85,11 +89,16 @@ class _PhaseExpert:
     SPEED, SLOW, ACCEL, TURN = 0.012, 0.008, 0.002, 0.06  # m/step (free, near contact), m/step^2, rad/step
     GAIN = 1.5
 
-    def __init__(self, env: RoboMimicEnv) -> None:
+    def __init__(self, env: RoboMimicEnv, robot: int = 0) -> None:
         self.env = env
         self.sim_env = env.sim_env
         self.sim = self.sim_env.sim
-        self.site_id = self.sim_env.robots[0].eef_site_id["right"]
+        arm = self.sim_env.robots[robot]
+        self.site_id = arm.eef_site_id["right"]
+        # the controller reads deltas in the robot's base frame: world-aligned for the one-arm tasks, turned by
+        # +-pi/2 about z for Transport's opposed arms (None = aligned, the world vectors go through unchanged)
+        base = np.array(self.sim.data.body_xmat[self.sim.model.body_name2id(arm.robot_model.root_body)]).reshape(3, 3)
+        self.base_rot = None if np.allclose(base, np.eye(3), atol=1e-9) else base
         self.reset()
 
     def reset(self) -> None:
@@ -154,6 +163,8 @@ class _PhaseExpert:
         self._advance_reference(np.asarray(target_pos, dtype=np.float64), target_rot, speed or self.SPEED)
         a_pos = self.GAIN * (self.ref_pos - self.pos) / POS_SCALE
         a_rot = _rotvec(self.ref_rot @ self.rot.T) / ROT_SCALE
+        if self.base_rot is not None:  # world-frame offset and rotation vector into the base frame
+            a_pos, a_rot = self.base_rot.T @ a_pos, self.base_rot.T @ a_rot
         return np.clip(np.concatenate([a_pos, a_rot, [grip]]), -1.0, 1.0).astype(np.float32)
 
     def act(self) -> np.ndarray:
@@ -328,11 +339,18 @@ def expert_episode(task: str, seed: int, max_steps: int | None = None, extra_ste
     ``first_success`` (step count when success first held, or -1).
     """
     if task not in EXPERTS:
-        raise ValueError(f"no scripted expert for {task!r}; available: {sorted(EXPERTS)}")
+        raise ValueError(f"no scripted expert for {task!r} here; available: {sorted(EXPERTS)}")
+    return run_expert(task, EXPERTS[task], seed, max_steps, extra_steps)
+
+
+def run_expert(
+    task: str, expert: Callable[[RoboMimicEnv], Any], seed: int, max_steps: int | None, extra_steps: int
+) -> dict:
+    """One episode of ``expert`` (built on the env after its reset; its ``act`` gives each action) on ``task``."""
     env = RoboMimicEnv(task)
     max_steps = env.max_steps if max_steps is None else max_steps
     try:
         obs, _ = env.reset(seed=seed)
-        return record_demo(env, obs, EXPERTS[task](env).act, seed, max_steps, extra_steps)
+        return record_demo(env, obs, expert(env).act, seed, max_steps, extra_steps)
     finally:
         env.close()

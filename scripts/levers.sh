@@ -26,8 +26,10 @@ for env in $ENVS; do
   # beat the best plain success by more than its CI half-width, 3.6 points at 50 of 50). BlockPush too: on the test
   # seeds its three DDPM-100 Falcon points scored 70-80% at 11-32 NFE per env step, 2-6x plain DDPM-10's 95% at 5.0
   # (above would need about 100%), and at T_a 2 they are the run's dearest points (an hour of both cores).
+  # Square too: on the test seeds plain DPM-Solver++-4/6 reach 90-92% at 0.5-0.8 NFE per env step, its DDPM-100
+  # Falcon points 88-92% at 7.5-10 (10-20x); above would need about 100%, and they cost 40 minutes of both cores.
   case "$env" in
-    pusht | lift | can | blockpush) bases=${BASES:-ddim-16,dpmsolver++-16} ;;
+    pusht | lift | can | blockpush | square) bases=${BASES:-ddim-16,dpmsolver++-16} ;;
     *) bases=${BASES:-ddpm-100,ddim-16,dpmsolver++-16} ;;
   esac
   .venv/bin/falcon bench frontier "$env" --seed 200000 --bases "$bases" "${V[@]}" --out "$OUT" \

@@ -66,15 +66,15 @@ def test_import_envs_imports_no_simulator():
 def test_the_cli_registry_is_a_lookup_over_the_specs():
     assert eval_envs() == list(task_specs())
     assert get_task("lift") is task_specs()["lift"]
-    assert envs_help(with_expert=True) == "pusht, blockpush, lift, can, square, kitchen, metaworld"
-    assert "transport" in envs_help() and "transport" not in envs_help(with_expert=True)
+    assert envs_help(with_expert=True) == "pusht, blockpush, lift, can, square, transport, kitchen, metaworld"
+    assert "tool_hang" in envs_help() and "tool_hang" not in envs_help(with_expert=True)
     assert env_name("metaworld", "hammer-v3") == "metaworld/hammer-v3" and cli_name("metaworld/hammer-v3") == (
         "metaworld --task hammer-v3"
     )
     with pytest.raises(typer.BadParameter, match="unknown env 'nope'"):
         get_task("nope")
-    with pytest.raises(typer.BadParameter, match="transport has no scripted expert"):
-        get_task("transport", need_expert=True)
+    with pytest.raises(typer.BadParameter, match="tool_hang has no scripted expert"):
+        get_task("tool_hang", need_expert=True)
     with pytest.raises(KeyError):
         task_spec("nope")
 

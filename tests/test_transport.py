@@ -1,0 +1,76 @@
+"""RoboMimic Transport: the two-arm scripted expert's first milestones, and collect -> train -> eval on a tiny run.
+
+The checkpoint is a tiny one trained in the test (the pipeline is what is checked, not the policy).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+from cli_helpers import run_ok
+
+from checkpoints import load_policy
+from falcon_cli.dataset import read_episodes
+
+if importlib.util.find_spec("robosuite") is None:
+    pytest.skip("robosuite is not installed (extra 'robomimic')", allow_module_level=True)
+
+from envs.robomimic import (
+    TASKS,  # noqa: E402
+    RoboMimicEnv,  # noqa: E402
+)
+from envs.transport_expert import TransportExpert, expert_episode  # noqa: E402
+
+
+def test_the_expert_sets_the_lid_aside_and_bins_the_trash_first():
+    env = RoboMimicEnv("transport")
+    try:
+        env.reset(seed=100000)
+        expert = TransportExpert(env)
+        transport = env.sim_env.transport
+        start_bin = np.array(transport.lid_handle_pos)
+        actions = []
+        for _ in range(180):
+            actions.append(expert.act())
+            env.step(actions[-1])
+        lid = np.array(transport.lid_handle_pos)
+        assert lid[0] < start_bin[0] - 0.3 and lid[2] < start_bin[2] - 0.1  # off the bin, down on the table
+        assert transport.trash_in_trash_bin and not transport.payload_in_target_bin
+        assert expert.phases[0].startswith("h_") and expert.phases[1] == "wait"  # robot0 on to the hammer
+        actions = np.asarray(actions)
+        assert actions.shape == (180, 14) and np.abs(actions).max() <= 1.0
+        assert np.abs(np.diff(actions[:, [0, 1, 2, 7, 8, 9]], axis=0)).max() < 0.5  # smooth, no bang-bang
+        # each arm's wrist stays inside its range (the yaw choices account for it)
+        for arm in expert.arms:
+            assert abs(float(env.sim_env.sim.data.qpos[arm.wrist_index])) < 2.85
+    finally:
+        env.close()
+
+
+def test_the_expert_is_registered_and_refuses_other_tasks():
+    assert TASKS["transport"].expert == "envs.transport_expert:expert_episode"
+    assert TASKS["tool_hang"].expert is None
+    with pytest.raises(ValueError, match="plays transport"):
+        expert_episode("lift", 0)
+
+
+def test_collect_train_eval(tmp_path):
+    data = tmp_path / "transport.zarr"
+    result = run_ok(["collect", "transport", "--episodes", "1", "--out", str(data), "--workers", "1"])
+    assert "expert success 1/1" in result.output
+    arrays, ends, attrs = read_episodes(data, ("obs", "action"))
+    assert arrays["obs"].shape == (int(ends[-1]), 59) and arrays["action"].shape == (int(ends[-1]), 14)
+    assert attrs["env"] == "transport" and attrs["seeds"] == [0] and abs(arrays["action"]).max() <= 1.0
+    ckpt = tmp_path / "ckpt"
+    tiny = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
+    run_ok(["train", "transport", "--data", str(data), "--out", str(ckpt), *tiny])
+    policy = load_policy(ckpt)
+    assert policy.config["env"] == "transport" and (policy.obs_dim, policy.action_dim) == (59, 14)
+    out = tmp_path / "eval.json"
+    args = ["eval", "transport", "--ckpt", str(ckpt), "--episodes", "1", "--solver", "ddim", "--steps", "2"]
+    run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
+    (episode,) = json.loads(out.read_text())["runs"][0]["episodes"]
+    assert episode["steps"] == 700 and not episode["success"]  # a 20-step policy does nothing useful

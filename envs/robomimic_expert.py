@@ -140,22 +140,40 @@ class _PhaseExpert:
         turn = _clip_norm(_rotvec(target_rot @ self.ref_rot.T), self.TURN)
         self.ref_rot = _expm(turn) @ self.ref_rot
 
-    def pick(self, obj: np.ndarray, rot: np.ndarray, above: float, depth: float) -> np.ndarray:
-        """Approach ``above`` the object, descend slowly to ``depth`` relative to it, close for 8 steps, then "lift"."""
-        if self.phase == "approach":
-            target = obj + [0.0, 0.0, above]
+    def pick(
+        self,
+        obj: np.ndarray,
+        rot: np.ndarray,
+        above: float,
+        depth: float,
+        *,
+        height: float | None = None,
+        prefix: str = "",
+        near: float = 0.015,
+        reached: float = 0.008,
+        patience: int = 30,
+        then: str = "lift",
+    ) -> np.ndarray:
+        """Approach ``above`` the object (or at the absolute ``height``, to clear walls), descend slowly to ``depth``
+        relative to it (until within ``reached`` m or ``patience`` steps), close for 8 steps, then go to ``then``.
+
+        The phases are ``prefix`` + approach / descend / grasp; the approach ends within ``near`` m and 0.08 rad of
+        its target. The grasp point is kept in ``memo["grasp"]``.
+        """
+        if self.phase == prefix + "approach":
+            target = obj + [0.0, 0.0, above] if height is None else np.array([*obj[:2], height])
             dp, dr = self.errors(target, rot)
-            if dp < 0.015 and dr < 0.08:
-                self._to("descend")
+            if dp < near and dr < 0.08:
+                self._to(prefix + "descend")
             return self.command(target, rot, OPEN)
-        if self.phase == "descend":
+        if self.phase == prefix + "descend":
             target = obj + [0.0, 0.0, depth]
-            if self.errors(target, rot)[0] < 0.008 or self.phase_steps > 30:
+            if self.errors(target, rot)[0] < reached or self.phase_steps > patience:
                 self.memo["grasp"] = target
-                self._to("grasp")
+                self._to(prefix + "grasp")
             return self.command(target, rot, OPEN, speed=self.SLOW)
         if self.phase_steps >= 8:
-            self._to("lift")
+            self._to(then)
         return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
 
     def command(self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, speed: float | None = None):

@@ -176,22 +176,10 @@ class _LidAndHammerArm(_TransportArm):
                 _heading(self.hammer.axis()) + np.pi / 2, free_turn, self.offer_wrist
             )
         rot = self.down(float(self.memo["yaw"]))
-        if self.phase == "h_approach":  # over the grasp point at a height that clears the bin's walls
-            target = np.array([*grasp_point[:2], self.SAFE_Z])
-            dp, dr = self.errors(target, rot)
-            if dp < 0.015 and dr < 0.08:
-                self._to("h_descend")
-            return self.command(target, rot, OPEN)
-        if self.phase == "h_descend":
-            target = grasp_point + [0.0, 0.0, 0.004]
-            if self.errors(target, rot)[0] < 0.006 or self.phase_steps > 60:
-                self.memo["grasp"] = target
-                self._to("h_grasp")
-            return self.command(target, rot, OPEN, speed=self.SLOW)
-        if self.phase == "h_grasp":
-            if self.phase_steps >= 8:
-                self._to("h_lift")
-            return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
+        if self.phase in ("h_approach", "h_descend", "h_grasp"):  # over it at a height that clears the bin's walls
+            return self.pick(
+                grasp_point, rot, 0.0, 0.004, height=self.SAFE_Z, prefix="h_", reached=0.006, patience=60, then="h_lift"
+            )
         if self.phase == "h_lift":
             target = np.array([*np.asarray(self.memo["grasp"])[:2], self.SAFE_Z])
             if self.pos[2] > self.SAFE_Z - 0.03:  # turn the free end toward robot1, as planned (less any slip)
@@ -240,21 +228,8 @@ class _TrashAndHammerArm(_TransportArm):
             cube_rot = np.array(self.sim.data.body_xmat[transport.trash_body_id]).reshape(3, 3)
             if "yaw" not in self.memo or self.phase != "grasp":
                 self.memo["yaw"] = self.wrist_yaw(_yaw_of(cube_rot), np.pi / 2)
-            rot = self.down(float(self.memo["yaw"]))
-            if self.phase == "approach":  # over the cube at a height that clears the bin's walls, then down
-                target = np.array([*cube[:2], self.CARRY_Z])
-                dp, dr = self.errors(target, rot)
-                if dp < 0.015 and dr < 0.08:
-                    self._to("descend")
-                return self.command(target, rot, OPEN)
-            if self.phase == "descend":
-                if self.errors(cube, rot)[0] < 0.008 or self.phase_steps > 60:
-                    self.memo["grasp"] = cube
-                    self._to("grasp")
-                return self.command(cube, rot, OPEN, speed=self.SLOW)
-            if self.phase_steps >= 8:
-                self._to("lift")
-            return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
+            # over the cube at a height that clears the bin's walls, then down
+            return self.pick(cube, self.down(float(self.memo["yaw"])), 0.0, 0.0, height=self.CARRY_Z, patience=60)
         if self.phase.startswith("h_"):
             return self._hammer()
         rot = self.down(float(self.memo["yaw"]))
@@ -284,18 +259,8 @@ class _TrashAndHammerArm(_TransportArm):
         if self.phase in ("h_approach", "h_descend"):
             self.memo["yaw"] = self.wrist_yaw(_heading(self.hammer.axis()) + np.pi / 2, np.pi)
         rot = self.down(float(self.memo["yaw"]))
-        if self.phase == "h_approach":
-            target = grasp_point + [0.0, 0.0, 0.07]
-            dp, dr = self.errors(target, rot)
-            if dp < 0.012 and dr < 0.08:
-                self._to("h_descend")
-            return self.command(target, rot, OPEN)
-        if self.phase == "h_descend":
-            target = grasp_point + [0.0, 0.0, 0.002]
-            if self.errors(target, rot)[0] < 0.006 or self.phase_steps > 40:
-                self.memo["grasp"] = target
-                self._to("h_grasp")
-            return self.command(target, rot, OPEN, speed=self.SLOW)
+        if self.phase in ("h_approach", "h_descend"):
+            return self.pick(grasp_point, rot, 0.07, 0.002, prefix="h_", near=0.012, reached=0.006, patience=40)
         if self.phase == "h_grasp":
             if self.phase_steps >= 8:
                 self.flags["taken"] = True

@@ -35,6 +35,7 @@ def _row(label: str, kind: str, success: int, nfe: float, ms: float, n: int = 20
     return {
         "label": label,
         "kind": kind,
+        "steps": int(label.rsplit("-", 1)[1]) if "-" in label else 16,  # ddim-4: 4 solver steps
         "summary": {
             "episodes": n,
             "success_rate": success / n,
@@ -248,6 +249,10 @@ def test_the_levers_record_lists_every_point_tried_and_computes_the_choice(tmp_p
     assert "| +30 | +10 | above | above |" in table[0]  # 100% vs ddim-4's 70% (NFE) and ddim-16's 90% (wall)
     assert "Choice: **falcon above** (100% (84%-100%), +30 points at 0.60 NFE per env step). Not yet" in "\n".join(
         lines
+    )
+    assert (
+        "All envs together: Falcon is above the plain frontier on 1 of 1 envs by NFE per env step (pusht)"
+        in "\n".join(lines)
     )
     test = json.loads(json.dumps(summary))  # the same point on the test seeds, where it does worse
     test["rows"][4]["summary"].update(success_rate=0.7, success_ci95=list(wilson(14, 20)))

@@ -468,7 +468,8 @@ def levers_markdown(
     """Issue 18's record on validation seeds ("What we tried"): every Falcon and warm-start point of each env's
     lever run, its margin over the validation plain frontier and its verdicts, best first, and the computed
     choice per env (``chosen_lever``) with its test-seed result where the env's test frontier (``tests``, by env)
-    has that point; from ``benchmarks/levers/frontier_ENV.json``."""
+    has that point, and over all envs where a point is above (``frontier_verdict``); from
+    ``benchmarks/levers/frontier_ENV.json``."""
     if not summaries:
         return []
     head = ["env", "point", "seeds", "success (95% CI)", "NFE / env step", "policy ms / env step"]
@@ -503,6 +504,7 @@ def levers_markdown(
             f"{t['wall']['above']} / {t['wall']['on']} / {t['wall']['below']}. Choice: {pick}.",
             "",
         ]
+    lines += [f"All envs together: {frontier_verdict(summaries)}", ""]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for s in summaries:
         rows = s["rows"]

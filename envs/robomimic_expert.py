@@ -176,6 +176,12 @@ class _PhaseExpert:
             self._to(then)
         return self.command(np.asarray(self.memo["grasp"]), rot, CLOSE)
 
+    def let_go(self, rot: np.ndarray, steps: int, then: str) -> np.ndarray:
+        """Open the gripper where it was when the phase began (``memo["release"]``); after ``steps``, go to ``then``."""
+        if self.phase_steps >= steps:
+            self._to(then)
+        return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+
     def command(self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, speed: float | None = None):
         """OSC_POSE action that follows a smooth reference toward the target pose, with gripper command ``grip``."""
         self._advance_reference(np.asarray(target_pos, dtype=np.float64), target_rot, speed or self.SPEED)
@@ -260,9 +266,7 @@ class CanExpert(_PhaseExpert):
                 self._to("release")
             return self.command(target, rot, CLOSE, speed=self.SLOW)
         if self.phase == "release":
-            if self.phase_steps >= 6:
-                self._to("retreat")
-            return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+            return self.let_go(rot, 6, "retreat")
         return self.command(place, rot, OPEN, speed=self.SLOW)
 
 
@@ -339,9 +343,7 @@ class SquareExpert(_PhaseExpert):
                 self._to("release")
             return self.command(target, rot, CLOSE, speed=self.SLOW)
         if self.phase == "release":
-            if self.phase_steps >= 6:
-                self._to("retreat")
-            return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+            return self.let_go(rot, 6, "retreat")
         return self.command(np.asarray(self.memo["release"]) + [0.0, 0.0, 0.1], rot, OPEN, speed=self.SLOW)
 
 

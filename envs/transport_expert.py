@@ -163,9 +163,7 @@ class _LidAndHammerArm(_TransportArm):
                 self._to("drop_lid")
             return self.command(target, rot, CLOSE, speed=self.SLOW)
         if self.phase == "drop_lid":
-            if self.phase_steps >= 6:
-                self._to("h_approach")
-            return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+            return self.let_go(rot, 6, "h_approach")
         raise AssertionError(f"robot0 in unknown phase {self.phase!r}")
 
     def _hammer(self) -> np.ndarray:
@@ -196,9 +194,7 @@ class _LidAndHammerArm(_TransportArm):
                 self._to("h_release")
             return self.command(self.HANDOVER, rot, CLOSE)
         if self.phase == "h_release":
-            if self.phase_steps >= 8:
-                self._to("h_rise")
-            return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+            return self.let_go(rot, 8, "h_rise")
         if self.phase == "h_rise":  # straight up first: backing off along the handle would drag it by the head
             target = np.asarray(self.memo["release"]) + [0.0, 0.0, 0.10]
             if self.pos[2] > target[2] - 0.02:
@@ -245,9 +241,7 @@ class _TrashAndHammerArm(_TransportArm):
                 self._to("drop")
             return self.command(target, rot, CLOSE)
         if self.phase == "drop":
-            if self.phase_steps >= 6:
-                self._to("wait")
-            return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+            return self.let_go(rot, 6, "wait")
         if self.phase == "wait":
             if self.flags.get("offered"):
                 self._to("h_approach")
@@ -286,9 +280,7 @@ class _TrashAndHammerArm(_TransportArm):
                 self._to("h_release")
             return self.command(target, rot, CLOSE, speed=self.SLOW)
         if self.phase == "h_release":
-            if self.phase_steps >= 8:
-                self._to("h_retreat")
-            return self.command(np.asarray(self.memo["release"]), rot, OPEN)
+            return self.let_go(rot, 8, "h_retreat")
         return self.command(np.asarray(self.memo["release"]) + [0.0, 0.0, 0.1], rot, OPEN, speed=self.SLOW)
 
 

@@ -12,9 +12,11 @@ The choreography, one phase machine per arm (each the smooth reference-following
   handle near the head, lift it clear of the bin, turn it so the free end of the handle points at robot1 and hold
   it out over the gap (``offered``); once robot1 holds it (``taken``), let go, rise clear of it (``clear``) and
   back off.
-- robot1, meanwhile: pick the trash out of the target bin and drop it into the trash bin; wait by the gap; when
-  the hammer is offered, grasp the free end of its handle (``taken``); once robot0 is clear, carry the hammer over
-  the target bin, lower it onto the floor and let go.
+- robot1, meanwhile: pick the trash out of the target bin and drop it into the trash bin (and pick it again, up
+  to three times, when the cube stays behind or hangs off the finger pads at the lift, or is not on the trash
+  bin's floor once the drop has settled); wait by the gap; when the hammer is offered, grasp the free end of its
+  handle (``taken``); once robot0 is clear, carry the hammer over the target bin, lower it onto the floor and let
+  go.
 
 The 14-dim action is robot0's 7 numbers, then robot1's. Each arm's controller reads its deltas in its own base
 frame (turned +-pi/2 about z), which the shared machinery accounts for.
@@ -208,6 +210,8 @@ class _TrashAndHammerArm(_TransportArm):
     """robot1: the trash into the trash bin, then the hammer from robot1's hand into the target bin."""
 
     CARRY_Z = 1.02  # height for the trash's trip (the bins' walls top out near 0.96)
+    RETRIES = 3  # trash picks after the first, when a grasp missed or the cube slipped out
+    OFF_CENTRE = 0.018  # m between the lifted cube's centre and the grip site (held 1.2 cm off, it stays; 2.5, not)
     WAIT = np.array([0.0, 0.25, 1.10])  # where the hand waits for the hammer
     HAMMER_GRASP = -0.07  # along the handle from its centre: toward the free end (at -0.1)
     HAMMER_MIDDLE = 0.03  # the hammer's middle, along the handle from its centre (the head makes it longer)
@@ -230,7 +234,13 @@ class _TrashAndHammerArm(_TransportArm):
             return self._hammer()
         rot = self.down(float(self.memo["yaw"]))
         if self.phase == "lift":
-            target = np.array([*np.asarray(self.memo["grasp"])[:2], self.CARRY_Z])
+            grasp = np.asarray(self.memo["grasp"])
+            target = np.array([*grasp[:2], self.CARRY_Z])
+            if self.pos[2] > grasp[2] + 0.05:  # the cube stayed behind, or hangs off the pads (it slips out on the
+                cube = transport.trash_pos  # carry): let it drop back into the bin and pick it again
+                off_centre = np.linalg.norm((cube - self.pos)[:2]) > self.OFF_CENTRE
+                if (cube[2] < grasp[2] + 0.02 or off_centre) and self.retry():
+                    return self.command(target, rot, OPEN)
             if self.pos[2] > self.CARRY_Z - 0.03:
                 self._to("carry")
             return self.command(target, rot, CLOSE)
@@ -242,11 +252,22 @@ class _TrashAndHammerArm(_TransportArm):
             return self.command(target, rot, CLOSE)
         if self.phase == "drop":
             return self.let_go(rot, 6, "wait")
-        if self.phase == "wait":
-            if self.flags.get("offered"):
+        if self.phase == "wait":  # once the drop has settled, the cube must be on the trash bin's floor
+            if self.phase_steps == 20 and not transport.trash_in_trash_bin and self.retry():
+                return self.command(self.WAIT, rot, OPEN)
+            if self.flags.get("offered") and self.phase_steps > 20:
                 self._to("h_approach")
             return self.command(self.WAIT, rot, OPEN)
         raise AssertionError(f"robot1 in unknown phase {self.phase!r}")
+
+    def retry(self) -> bool:
+        """Go back to picking the trash (``approach``), if retries are left; whether it does."""
+        tries = int(self.memo.get("retries", 0))
+        if tries >= self.RETRIES:
+            return False
+        self.memo["retries"] = tries + 1
+        self._to("approach")
+        return True
 
     def _hammer(self) -> np.ndarray:
         grasp_point = self.hammer.point(self.HAMMER_GRASP)

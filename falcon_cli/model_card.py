@@ -5,11 +5,15 @@
 ``render`` writes each env's table into ``checkpoints/README.md`` between ``<!-- scores:ENV -->`` and
 ``<!-- /scores:ENV -->`` (and its mode table between ``<!-- modes:ENV -->`` markers); a family of one-task
 checkpoints (``metaworld/T``) gets one row per task between ``<!-- tasks:metaworld -->`` markers.
-``bash scripts/modelcard.sh ENV`` runs the evals, then both.
+``bash scripts/modelcard.sh ENV`` runs the evals, then both. A checkpoint tuned by ``falcon tune --write`` also
+gets ``checkpoints/ENV/tuned.json`` (``tuned``: its tuned configuration and the hand-tuned default it replaced,
+DDPM-100 + Falcon, run on the same test seeds the same day), one row of the ``<!-- tuned:all -->`` table
+(``bash scripts/tuned.sh ENV`` runs both evals, then renders).
 
 Usage::
 
     python -m falcon_cli.model_card summarize ENV RESULT.json [RESULT.json ...] --command "falcon eval ..."
+    python -m falcon_cli.model_card tuned ENV TUNED.json HAND.json --command "falcon eval ..."
     python -m falcon_cli.model_card render [--check]
 """
 
@@ -26,6 +30,7 @@ CARD = Path(__file__).resolve().parents[1] / "checkpoints" / "README.md"
 BENCHMARKS = CARD.parents[1] / "BENCHMARKS.md"  # its protocol and frontier sections (``benchmarks/*.json``)
 README = CARD.parents[1] / "README.md"  # its results overview (``<!-- results:overview -->``) renders from the same
 SCORES = "scores.json"
+TUNED = "tuned.json"
 KEPT = (  # the summary measures a table (or a later reader) needs; the rest stays in the raw results
     "episodes",
     "mean_score",
@@ -42,6 +47,8 @@ KEPT = (  # the summary measures a table (or a later reader) needs; the rest sta
     "latency_ms_p95",
     "latency_ms_mean",
     "reuse_rate",
+    "nfe_per_step",  # the tuned-vs-hand-tuned table compares compute per env step (T_a differs between them)
+    "policy_ms_per_step",
     "modes",
 )
 PAPER_DEFAULTS = {"epsilon": 0.05, "delta": 0.1, "k_min": 10, "buffer_size": 50, "kappa": 1, "shift": False}
@@ -76,12 +83,14 @@ def summarize(env: str, results: list[dict], command: str, machine: str, date: s
             raise ValueError(f"a result for {res['env']!r} given for {env!r}")
         for run in res["runs"]:
             vs_plain = res.get("modes_plain_vs_falcon") if run["falcon"] is not None else None
+            warm = run.get("warm_start")
             rows.append(
                 {
                     "solver": run["solver"],
                     "steps": run["steps"],
-                    "arm": arm_label(run["falcon"]),
+                    "arm": f"warm start {warm['steps']}" if warm else arm_label(run["falcon"]),
                     "falcon": run["falcon"],
+                    **({"warm_start": warm} if warm else {}),
                     "action_steps": res.get("action_steps"),
                     "seeds": res["seeds"],
                     "summary": {k: run["summary"][k] for k in KEPT if k in run["summary"]},
@@ -235,6 +244,109 @@ def overview_table(scores_by_env: dict[str, dict], papers: dict[str, float]) -> 
     return lines
 
 
+def _matches(row: dict, best: dict) -> bool:
+    """Whether a summary row ran the tuned configuration ``best`` (a ``tuning.best`` record)."""
+    return (row["solver"], row["steps"], row["action_steps"]) == (
+        best["solver"],
+        best["steps"],
+        best["action_steps"],
+    ) and (
+        (row["falcon"] is not None) == (best.get("falcon") is not None) and row.get("warm_start") == best.get("warm")
+    )
+
+
+def summarize_tuned(env: str, tuned: dict, hand: dict, config: dict, command: str, machine: str) -> dict:
+    """``tuned.json`` of one checkpoint: the test-seed rows of its tuned configuration (``config["tuning"]``) and of
+    the hand-tuned default it replaced, from two one-arm `falcon eval --json` results on the same seeds; a
+    ``ValueError`` when a result ran something else.
+
+    >>> run = {"solver": "ddim", "steps": 6, "falcon": None, "summary": {"success_rate": 0.9}}
+    >>> res = {"env": "blockpush", "seeds": [100000, 100049], "action_steps": 2, "runs": [run]}
+    >>> hand = {**res, "runs": [{**run, "solver": "ddpm", "steps": 100, "falcon": {"epsilon": 0.05}}]}
+    >>> cfg = {"tuning": {"best": {"kind": "plain", "solver": "ddim", "steps": 6, "action_steps": 2}}}
+    >>> out = summarize_tuned("blockpush", res, hand, cfg, "falcon eval blockpush", "here")
+    >>> out["tuned"]["arm"], out["hand"]["arm"], out["hand"]["solver"]
+    ('plain', 'Falcon (paper defaults)', 'ddpm')
+    >>> summarize_tuned("blockpush", hand, res, cfg, "c", "m")
+    Traceback (most recent call last):
+    ValueError: the tuned result ran ddpm-100 Falcon, T_a 2, not the checkpoint's tuned configuration
+    """
+    best = (config.get("tuning") or {}).get("best")
+    if not best:
+        raise ValueError(f"{env}: the checkpoint's config.json has no tuning record (run falcon tune {env} --write)")
+    one = {}
+    for name, res in (("tuned", tuned), ("hand", hand)):
+        rows = summarize(env, [res], command, machine)["rows"]
+        if len(rows) != 1:
+            raise ValueError(f"the {name} result must hold one arm, got {len(rows)}")
+        one[name] = rows[0]
+    t, h = one["tuned"], one["hand"]
+    if not _matches(t, best):
+        kind = "warm start" if t.get("warm_start") else "Falcon" if t["falcon"] is not None else "plain"
+        ran = f"{t['solver']}-{t['steps']} {kind}, T_a {t['action_steps']}"
+        raise ValueError(f"the tuned result ran {ran}, not the checkpoint's tuned configuration")
+    if h["falcon"] is None or t["seeds"] != h["seeds"]:
+        raise ValueError("the hand-tuned result must be a Falcon arm on the tuned result's seeds")
+    date = datetime.date.today().isoformat()
+    return {"env": env, "command": command, "date": date, "machine": machine, "tuned": t, "hand": h}
+
+
+def _reference(tuning: dict, scores: dict | None) -> dict | None:
+    """The tuning reference's test-seed summary (its plain arm in ``scores.json``), or None."""
+    name = tuning.get("reference", "").split(" ")[0]  # "ddpm-100 plain, T_a 2" -> "ddpm-100"
+    solver, _, steps = name.rpartition("-")
+    for r in (scores or {}).get("rows", []):
+        if r["falcon"] is None and not r.get("warm_start") and (r["solver"], str(r["steps"])) == (solver, steps):
+            return r["summary"]
+    return None
+
+
+def _trials(tuning: dict) -> str:
+    """``200 trials`` (``, 60 configurations`` where the record counts them: TPE repeats the good ones)."""
+    n = tuning.get("configurations")
+    return f"{tuning['trials']} trials" + (f", {n} configurations" if n else "")
+
+
+def tuned_table(tuned_by_env: dict[str, dict], scores_by_env: dict[str, dict], root: Path) -> list[str]:
+    """One row per tuned checkpoint: its tuned configuration (and validation record) against the reference and the
+    hand-tuned default on the test seeds, in compute per env step; empty when none is tuned.
+
+    The targets (issue: ``falcon tune``) are read off the last two columns: success within 2 points of the
+    reference, and compute per env step at most 1.1x the hand-tuned default's.
+    """
+    if not tuned_by_env:
+        return []
+    from .tune.record import best_of
+
+    head = ["env", "tuned configuration", "validation: success, trials", "test: success (95% CI)"]
+    head += ["test: reference", "test: hand-tuned DDPM + Falcon", "NFE / env step, tuned / hand"]
+    head += ["ms / env step, tuned / hand", "within 2 points; speed vs hand"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    footers = []
+    for env, tuned in sorted(tuned_by_env.items()):
+        tuning = json.loads((root / env / "config.json").read_text())["tuning"]
+        t, h = tuned["tuned"]["summary"], tuned["hand"]["summary"]
+        ref = _reference(tuning, scores_by_env.get(env))
+        val = tuning.get("result", {})
+        lo, hi = t["success_ci95"]
+        ok = "-" if ref is None else "yes" if t["success_rate"] >= ref["success_rate"] - 0.02 - 1e-9 else "no"
+        cells = [
+            env,
+            best_of({"tuning": tuning}).label,
+            f"{val['success_rate']:.0%}, {_trials(tuning)}" if val else "-",
+            f"{t['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
+            f"{ref['success_rate']:.0%} ({tuning['reference'].split(',')[0]})" if ref else "-",
+            f"{h['success_rate']:.0%} ({tuned['hand']['arm']})",
+            f"{t['nfe_per_step']:.2f} / {h['nfe_per_step']:.2f}",
+            f"{t['policy_ms_per_step']:.1f} / {h['policy_ms_per_step']:.1f}",
+            f"{ok}; {h['policy_ms_per_step'] / t['policy_ms_per_step']:.2f}x",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+        footers.append(f"`{env}/{TUNED}` ({tuned['date']}, {tuned['machine']}): `{tuned['command']}`")
+    lines += ["", "Generated from " + "; ".join(footers) + "."]
+    return lines
+
+
 def render_readme(readme: str, scores_by_env: dict[str, dict], frontiers: list[dict] | None = None) -> str:
     """``readme`` with its ``<!-- results:overview -->`` block rendered from the committed scores and its
     ``<!-- results:frontier -->`` block (where it has one) from the committed frontier summaries."""
@@ -262,10 +374,15 @@ def render(
     success_names: dict[str, str],
     papers: dict[str, float] | None = None,
     root: Path = CARD.parent,
+    tuned_by_env: dict[str, dict] | None = None,
 ) -> tuple[str, list[str]]:
-    """``card`` with every env's marked blocks (``scores``, and ``modes`` where the env has modes) and every
-    family's ``tasks`` block replaced by the generated tables; also the envs that have no block at all."""
+    """``card`` with every env's marked blocks (``scores``, and ``modes`` where the env has modes), every
+    family's ``tasks`` block and the ``tuned:all`` block replaced by the generated tables; also the envs that have
+    no block at all."""
     missing = []
+    lines = tuned_table(tuned_by_env or {}, scores_by_env, root)
+    body = "\n".join(lines) + "\n" if lines else ""
+    card = _block("tuned", "all").sub(lambda m: m.group(1) + body + m.group(3), card)
     families = {env.split("/", 1)[0] for env in scores_by_env if "/" in env}
     for family in sorted(families):
         body = "\n".join(tasks_table(family, scores_by_env, papers or {}, root)) + "\n"
@@ -282,10 +399,10 @@ def render(
     return card, missing
 
 
-def committed_scores(root: Path = CARD.parent) -> dict[str, dict]:
-    """Every ``scores.json`` beside a bundled checkpoint, by env name."""
+def committed_scores(root: Path = CARD.parent, name: str = SCORES) -> dict[str, dict]:
+    """Every ``scores.json`` (or ``name``: ``tuned.json``) beside a bundled checkpoint, by env name."""
     out = {}
-    for path in sorted(root.rglob(SCORES)):
+    for path in sorted(root.rglob(name)):
         scores = json.loads(path.read_text())
         out[scores["env"]] = scores
     return out
@@ -312,7 +429,9 @@ def _papers(scores_by_env: dict[str, dict]) -> dict[str, float]:
 
 def render_card(card: str, scores: dict[str, dict]) -> tuple[str, list[str]]:
     """The card rendered from ``scores`` with the envs' own success names and paper figures."""
-    return render(card, scores, _success_names(list(scores)), _papers(scores))
+    return render(
+        card, scores, _success_names(list(scores)), _papers(scores), tuned_by_env=committed_scores(name=TUNED)
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -322,6 +441,11 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("env")
     s.add_argument("results", nargs="+", type=Path)
     s.add_argument("--command", required=True, help="the command that produced the results")
+    t = sub.add_parser("tuned", help="write checkpoints/ENV/tuned.json: the tuned configuration vs the hand-tuned one")
+    t.add_argument("env")
+    t.add_argument("tuned", type=Path, help="falcon eval ENV --json (no --solver: the tuned configuration)")
+    t.add_argument("hand", type=Path, help="falcon eval ENV --solver ddpm --falcon --json, the same seeds")
+    t.add_argument("--command", required=True, help="the commands that produced the results")
     r = sub.add_parser(
         "render",
         help="write the tables from committed summaries: the card, README's overview, BENCHMARKS.md's sections",
@@ -335,6 +459,20 @@ def main(argv: list[str] | None = None) -> int:
         scores = summarize(args.env, results, args.command, machine_description())
         out = CARD.parent / args.env / SCORES
         out.write_text(json.dumps(scores, indent=1) + "\n")
+        print(f"wrote {out}")
+        return 0
+    if args.cmd == "tuned":
+        from .bench.report import machine_description
+
+        tuned, hand = (json.loads(p.read_text()) for p in (args.tuned, args.hand))
+        config = json.loads((CARD.parent / args.env / "config.json").read_text())
+        try:
+            out_json = summarize_tuned(args.env, tuned, hand, config, args.command, machine_description())
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        out = CARD.parent / args.env / TUNED
+        out.write_text(json.dumps(out_json, indent=1) + "\n")
         print(f"wrote {out}")
         return 0
     scores = committed_scores()

@@ -12,8 +12,10 @@ from falcon_cli.model_card import (
     render_card,
     render_readme,
     summarize,
+    summarize_tuned,
     table,
     tasks_table,
+    tuned_table,
 )
 
 
@@ -128,3 +130,44 @@ def test_a_family_of_task_checkpoints_renders_one_row_per_task(tmp_path):
     new, missing = render(card, scores, {}, {}, tmp_path)
     assert "old" not in new and "| hammer-v3 |" in new and missing == []
     assert render("no block\n", scores, {}, {}, tmp_path)[1] == sorted(scores, key=list(scores).index)
+
+
+def test_a_tuned_checkpoint_gets_a_row_against_the_reference_and_the_hand_tuned_default(tmp_path):
+    best = {
+        "kind": "warm start",
+        "solver": "ddim",
+        "steps": 16,
+        "action_steps": 2,
+        "warm": {"steps": 2, "source": "chunk"},
+    }
+    tuning = {"best": best, "reference": "ddpm-100 plain, T_a 2", "trials": 40, "result": {"success_rate": 0.9}}
+    (tmp_path / "blockpush").mkdir()
+    (tmp_path / "blockpush" / "config.json").write_text(json.dumps({"tuning": tuning}))
+
+    def one_arm(solver, steps, falcon, warm, success, nfe, ms):
+        run = _result("blockpush", solver, success, nfe, ms)["runs"][1]
+        run["summary"].update(nfe_per_step=nfe / 2, policy_ms_per_step=ms / 2)
+        run.update(solver=solver, steps=steps, falcon=falcon, **({"warm_start": warm} if warm else {}))
+        return {"env": "blockpush", "seeds": [100000, 100049], "action_steps": 2, "runs": [run]}
+
+    tuned = one_arm("ddim", 16, None, best["warm"], 0.86, 2.2, 10.0)
+    hand = one_arm("ddpm", 100, {"epsilon": 0.05, "k_min": 10, "shift": True}, None, 0.80, 27.6, 60.0)
+    summary = summarize_tuned("blockpush", tuned, hand, {"tuning": tuning}, "cmd", "cpu")
+    assert summary["tuned"]["arm"] == "warm start 2" and summary["hand"]["arm"] == "Falcon (shift)"
+    reference = summarize("blockpush", [_result("blockpush", "ddpm", 0.8, 27.6, 60.0)], "c", "cpu")
+    lines = tuned_table({"blockpush": summary}, {"blockpush": reference}, tmp_path)
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells[1:3] == ["ddim-16 warm start 2, T_a 2", "90%, 40 trials"]
+    assert cells[3:6] == ["86% (76%-91%)", "100% (ddpm-100 plain)", "80% (Falcon (shift))"]  # DDPM-100 plain: 100%
+    assert cells[6:] == ["1.10 / 13.80", "5.0 / 30.0", "no; 6.00x"]  # 14 points below the reference, 6x faster
+    reference["rows"][0]["summary"]["success_rate"] = 0.87
+    cells = tuned_table({"blockpush": summary}, {"blockpush": reference}, tmp_path)[2].split("|")
+    assert cells[-2].strip() == "yes; 6.00x"  # 86% is within 2 points of 87%
+    other = one_arm("ddim", 6, None, None, 0.9, 6.0, 12.0)  # not what the config records
+    try:
+        summarize_tuned("blockpush", other, hand, {"tuning": tuning}, "cmd", "cpu")
+    except ValueError as e:
+        assert "ran ddim-6 plain, T_a 2, not the checkpoint's tuned configuration" in str(e)
+    else:
+        raise AssertionError("a result of another configuration was accepted")
+    assert tuned_table({}, {}, tmp_path) == []

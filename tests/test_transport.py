@@ -50,6 +50,33 @@ def test_the_expert_sets_the_lid_aside_and_bins_the_trash_first():
         env.close()
 
 
+def test_the_expert_picks_the_trash_again_when_it_is_not_in_the_trash_bin():
+    env = RoboMimicEnv("transport")
+    try:
+        env.reset(seed=100000)
+        expert = TransportExpert(env)
+        transport, sim = env.sim_env.transport, env.sim_env.sim
+        arm = expert.arms[1]
+        while not (arm.phase == "wait" and arm.phase_steps >= 15):  # the drop has settled
+            env.step(expert.act())
+        assert transport.trash_in_trash_bin and "retries" not in arm.memo
+        # as if the cube had slipped out on the way: put it back on the target bin's floor
+        trash = transport.objects["trash"]
+        quat = np.array(sim.data.get_joint_qpos(trash.joints[0]))[3:]
+        sim.data.set_joint_qpos(trash.joints[0], np.concatenate([transport.target_bin_pos + [0.0, 0.0, 0.03], quat]))
+        sim.forward()
+        for _ in range(30):
+            env.step(expert.act())
+        assert arm.memo["retries"] == 1 and arm.phase in ("approach", "descend")
+        for _ in range(200):
+            env.step(expert.act())
+            if arm.phase == "wait" and arm.phase_steps > 20:
+                break
+        assert transport.trash_in_trash_bin and arm.memo["retries"] == 1  # binned on the second pick
+    finally:
+        env.close()
+
+
 def test_the_expert_is_registered_and_refuses_other_tasks():
     assert TASKS["transport"].expert == "envs.transport_expert:expert_episode"
     assert TASKS["tool_hang"].expert is None

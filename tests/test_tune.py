@@ -56,6 +56,27 @@ def test_the_search_finds_the_known_optimum_and_drops_what_loses_success(tmp_pat
     assert best["last_rung"]["paired"]["losses"] == 0 and best["last_rung"]["seeds"] == 40
 
 
+def test_what_fails_only_the_last_rung_does_not_crowd_out_the_winner(tmp_path):
+    class LateFailures(Synthetic):
+        """Below 4 steps: success on the first 12 seeds (the early rungs), failure on every seed after."""
+
+        def __call__(self, point, seeds):
+            ok, summary = super().__call__(point, seeds)
+            ok = [point.steps >= 4 or s < 12 for s in seeds]
+            return ok, {**summary, "success_rate": sum(ok) / len(ok)}
+
+    known = [{"steps": n} for n in (16, 1, 2, 3, 4, 8)]  # the reference, three fast late failures, the optimum, 8
+    settings = SearchSettings(objective="nfe", rungs=(4, 12, 40), trials=6, seed=0)
+    study = open_study(tmp_path / "study.db", "late", settings, known)
+    run_search(study, settings, Point("plain", "ddim", 16, 8), propose, LateFailures())
+    records = {r["label"]: r for r in trial_records(study)}
+    assert [records[f"ddim-{n} plain, T_a 8"]["verdict"] for n in (1, 2, 3)] == ["worse"] * 3  # at the last rung
+    assert all(records[f"ddim-{n} plain, T_a 8"]["rungs_run"] == 3 for n in (1, 2, 3))
+    assert best_record(list(records.values()))["label"] == "ddim-4 plain, T_a 8"  # halving would have dropped it
+    eight = records["ddim-8 plain, T_a 8"]
+    assert eight["verdict"] == "slower" and eight["rungs_run"] == 1  # no faster than the incumbent DDIM-4: stopped
+
+
 def test_a_study_resumes_after_an_interruption_without_rerunning_finished_trials(tmp_path):
     class Interrupted(Synthetic):
         def __call__(self, point, seeds):
@@ -152,3 +173,20 @@ def test_the_space_names_the_warm_start_and_round_trips_it():
     assert suggest(optuna.trial.FixedTrial(params_of(warm)), rec, 8, 100) == warm
     whole = {"solver": "ddim", "steps_ddim": 8, "action_steps": 8, "falcon": False, "warm_start": 8}
     assert suggest(optuna.trial.FixedTrial(whole), rec, 8, 100) == Point("plain", "ddim", 8, 8)  # K = steps: plain
+
+
+def test_the_survivors_table_shows_a_repeated_configuration_once_with_its_count():
+    from falcon_cli.tune.report import survivors_table
+
+    def rec(number, label, value):
+        summary = {"success_rate": 0.9, "success_ci95": [0.8, 0.95], "nfe_per_step": value, "policy_ms_per_step": value}
+        rung = {"summary": summary, "paired": {"wins": 1, "losses": 0}}
+        return {"number": number, "label": label, "verdict": "kept", "value": value, "last_rung": rung}
+
+    records = [rec(0, "ref", 50.0), rec(3, "ddim-3 warm start 2", 1.0), rec(7, "ddim-4 plain", 2.0)]
+    records += [rec(n, "ddim-3 warm start 2", 1.0) for n in (9, 12)] + [rec(5, "x", 3.0) | {"verdict": "worse"}]
+    reference = {"label": "ddpm-100 plain", "summary": records[0]["last_rung"]["summary"]}
+    table = survivors_table(records, reference, records[1], "nfe")
+    cols = {c.header: list(c._cells) for c in table.columns}
+    assert cols["trial"] == ["ref", "3", "7", "0"] and cols["trials"] == ["", "3", "1", "1"]
+    assert cols["configuration"][1] == "[bold]ddim-3 warm start 2[/]" and cols["speedup"][1] == "50.00x"

@@ -66,7 +66,9 @@ def tune(
     seed: Annotated[
         int, typer.Option(min=VALIDATION_SEED_START, help="First validation seed (200000+; never the test seeds).")
     ] = VALIDATION_SEED_START,
-    rungs: Annotated[str, typer.Option(help="Seeds per rung, cumulative (successive halving).")] = "5,15,50",
+    rungs: Annotated[
+        str, typer.Option(help="Seeds per rung, cumulative (a trial stops at the first it fails).")
+    ] = "5,15,50",
     out: Annotated[Path | None, typer.Option(help="Folder of the study, its episode log and report.")] = None,
     write: Annotated[bool, typer.Option(help="Store the winner in the checkpoint's config.json.")] = False,
     workers: o.Workers = 2,
@@ -187,6 +189,7 @@ def tune(
     if write:
         record = {k: summary[k] for k in ("objective", "seeds", "rungs", "margin", "date", "machine", "command")}
         record.update(reference=ref["label"], trials=len(records), kept=sum(r["verdict"] == "kept" for r in records))
+        record["configurations"] = len({r["label"] for r in records})  # TPE proposes a good one again and again
         record["result"] = {k: s[k] for k in ("success_rate", "nfe_per_step", "policy_ms_per_step")}
         path = write_tuning(Path(ckpt), winner, record)
         console.print(f"wrote the winner into {path}; `falcon eval {env}` now runs it by default")

@@ -11,24 +11,31 @@ from ..bench.report import success_cell
 
 
 def survivors_table(records: list[dict], reference: dict, best: dict | None, objective: str) -> Table:
-    """The trials that passed every rung, fastest first, beside the reference on the same seeds."""
+    """The configurations that passed every rung, fastest first, beside the reference on the same seeds; one row
+    per configuration (TPE proposes a good one again and again: its repeats, answered from the episode log, are
+    counted in ``trials``)."""
     table = Table(title=f"falcon tune: configurations that keep the reference's success (objective: {objective})")
-    for col in ("trial", "configuration", "success (95% CI)", "vs reference", "NFE / env step", "ms / env step"):
+    for col in ("trial", "trials", "configuration", "success (95% CI)", "vs reference", "NFE / env step"):
         table.add_column(col, justify="left" if col in ("configuration", "success (95% CI)") else "right")
+    table.add_column("ms / env step", justify="right")
     table.add_column("speedup", justify="right")
     ref = reference["summary"]
     key = "policy_ms_per_step" if objective == "wall" else "nfe_per_step"
-    kept = sorted((r for r in records if r["verdict"] == "kept"), key=lambda r: r["value"])
+    repeats: dict[str, list[dict]] = {}
+    for r in sorted((r for r in records if r["verdict"] == "kept"), key=lambda r: (r["value"], r["number"])):
+        repeats.setdefault(r["label"], []).append(r)
     table.add_row(
-        "ref", reference["label"], success_cell(ref), "-", f"{ref['nfe_per_step']:.2f}",
+        "ref", "", reference["label"], success_cell(ref), "-", f"{ref['nfe_per_step']:.2f}",
         f"{ref['policy_ms_per_step']:.1f}", "1.00x",
     )  # fmt: skip
-    for r in kept:
+    for label, same in repeats.items():
+        r = same[0]
         s, p = r["last_rung"]["summary"], r["last_rung"]["paired"]
-        name = f"[bold]{r['label']}[/]" if best and r["number"] == best["number"] else r["label"]
+        winner = best is not None and best["label"] == label
         table.add_row(
-            str(r["number"]), name, success_cell(s), f"+{p['wins']} / -{p['losses']}", f"{s['nfe_per_step']:.2f}",
-            f"{s['policy_ms_per_step']:.1f}", f"{ref[key] / s[key]:.2f}x",
+            str(r["number"]), str(len(same)), f"[bold]{label}[/]" if winner else label, success_cell(s),
+            f"+{p['wins']} / -{p['losses']}", f"{s['nfe_per_step']:.2f}", f"{s['policy_ms_per_step']:.1f}",
+            f"{ref[key] / s[key]:.2f}x",
         )  # fmt: skip
     return table
 

@@ -1,13 +1,21 @@
 """The search: Optuna's TPE sampler proposes configurations, each runs on successively more validation seeds
-(rungs), and is dropped as soon as it is worse than the reference on the same seeds (``paired``) or, by Optuna's
-successive-halving pruner, slower than the best of the trials that reached the same rung.
+(rungs), and is dropped as soon as it is worse than the reference on the same seeds (``paired``) or slower than
+the incumbent, the fastest configuration already kept (it could no longer win).
+
+Why this pruning rule and not successive halving: a trial can pass the early rungs and fail the constraint on the
+last one, and halving ranks the trials that reached a rung by their compute there, those that later fail included.
+On BlockPush (2026-12-22) the fast warm starts, 74-78% on 50 seeds against the reference's 92%, passed 5 and 15
+seeds and made Optuna's ``SuccessiveHalvingPruner`` drop DDIM-3 and DDIM-4 plain at 5-15 seeds as ``slower``.
+Against the incumbent, a candidate is stopped early only when it cannot win, and the price is small: running a
+configuration costs about its compute, so a candidate faster than the incumbent costs less to finish than the
+incumbent did. The reference is the first trial, so it is the first incumbent.
 
 Why Optuna: its SQLite storage makes a study resumable and inspectable (every trial with its parameters, state and
-intermediate values, ``optuna-dashboard`` can open it), TPE handles the conditional space (Falcon's parameters exist
-only when Falcon is on) and ``SuccessiveHalvingPruner`` is the halving scheme. What Optuna does not know, the
-success constraint on paired seeds, is applied here before a trial reports its compute, so an infeasible fast
-configuration never ranks in a rung. A trial's record (its configuration, per-rung summary and paired test, its
-verdict) is kept in the trial's user attributes, so the report is rebuilt from the study alone.
+intermediate values, ``optuna-dashboard`` can open it) and TPE handles the conditional space (Falcon's parameters
+exist only when Falcon is on). What Optuna does not know, the success constraint on paired seeds and the
+incumbent, is applied here before a trial reports its compute. A trial's record (its configuration, per-rung
+summary and paired test, its verdict) is kept in the trial's user attributes, so the report is rebuilt from the
+study alone.
 """
 
 from __future__ import annotations
@@ -39,7 +47,6 @@ class SearchSettings:
         timeout_s: stop starting trials after this many seconds (None: no limit).
         margin: the success a winner may lose against the reference on the final rung (0.02: 2 points).
         alpha: level of the one-sided paired test that drops a candidate as worse at any rung.
-        reduction: successive halving's factor (keep the fastest 1/reduction at each rung).
         sampler_seed: the TPE sampler's seed.
     """
 
@@ -50,7 +57,6 @@ class SearchSettings:
     timeout_s: float | None = None
     margin: float = 0.02
     alpha: float = 0.05
-    reduction: int = 3
     sampler_seed: int = 0
 
     def __post_init__(self) -> None:
@@ -85,9 +91,7 @@ def open_study(path: Path, name: str, settings: SearchSettings, known: Sequence[
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         sampler = optuna.samplers.TPESampler(seed=settings.sampler_seed, multivariate=True, group=True)
-    pruner = optuna.pruners.SuccessiveHalvingPruner(
-        min_resource=settings.rungs[0], reduction_factor=settings.reduction, min_early_stopping_rate=0
-    )
+    pruner = optuna.pruners.NopPruner()  # run_search prunes, against the incumbent (see the module's docstring)
     study = optuna.create_study(
         storage=f"sqlite:///{path}", study_name=name, direction="minimize", sampler=sampler, pruner=pruner,
         load_if_exists=True,
@@ -143,7 +147,8 @@ def run_search(
                 trial.set_user_attr("verdict", "worse" if worse else f"more than {settings.margin:.0%} lost")
                 raise optuna.TrialPruned()
             trial.report(compute, n)
-            if r < last and trial.should_prune():
+            best = incumbent(study)
+            if r < last and best is not None and compute >= best:
                 trial.set_user_attr("verdict", "slower")
                 raise optuna.TrialPruned()
         trial.set_user_attr("verdict", "kept")
@@ -151,6 +156,13 @@ def run_search(
 
     callbacks = [lambda study, trial: on_trial()] if on_trial else []
     study.optimize(objective, n_trials=settings.trials, timeout=settings.timeout_s, callbacks=callbacks)
+
+
+def incumbent(study: Any) -> float | None:
+    """The least compute of the trials kept so far (they passed every rung), or None before the first."""
+    state = _optuna().trial.TrialState
+    kept = [t.value for t in study.get_trials(deepcopy=False, states=(state.COMPLETE,)) if t.value is not None]
+    return min(kept, default=None)
 
 
 def trial_records(study: Any) -> list[dict]:
@@ -182,4 +194,4 @@ def best_record(records: list[dict]) -> dict | None:
     return min(kept, key=lambda r: (r["value"], -r["last_rung"]["summary"]["success_rate"], r["number"]))
 
 
-__all__ = ["MEASURES", "SearchSettings", "best_record", "open_study", "run_search", "trial_records"]
+__all__ = ["MEASURES", "SearchSettings", "best_record", "incumbent", "open_study", "run_search", "trial_records"]

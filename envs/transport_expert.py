@@ -253,9 +253,9 @@ class _TrashAndHammerArm(_TransportArm):
         if self.phase == "drop":
             return self.let_go(rot, 6, "wait")
         if self.phase == "wait":  # once the drop has settled, the cube must be on the trash bin's floor
-            if self.phase_steps == 20 and not transport.trash_in_trash_bin and self.retry():
-                return self.command(self.WAIT, rot, OPEN)
-            if self.flags.get("offered") and self.phase_steps > 20:
+            if self.phase_steps == 20 and not transport.trash_in_trash_bin:
+                self.retry()  # back to the approach, if retries are left (the command below is the same either way)
+            elif self.flags.get("offered") and self.phase_steps > 20:
                 self._to("h_approach")
             return self.command(self.WAIT, rot, OPEN)
         raise AssertionError(f"robot1 in unknown phase {self.phase!r}")

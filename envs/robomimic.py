@@ -251,12 +251,13 @@ _PAPER = {
     "tool_hang": {"ddpm": 2.86},
 }
 _PAPER_STEPS = {"ddpm": 100, "ddim": 16, "dpmsolver++": 16}
-# the scripted experts (privileged state), module:function; tool_hang has none yet
+# the scripted experts (privileged state), module:function
 _EXPERTS = {
     "lift": "envs.robomimic_expert:expert_episode",
     "can": "envs.robomimic_expert:expert_episode",
     "square": "envs.robomimic_expert:expert_episode",
     "transport": "envs.transport_expert:expert_episode",
+    "tool_hang": "envs.tool_hang_expert:expert_episode",
 }
 _ENV_IDS = {"lift": "Lift", "can": "Can", "square": "Square", "transport": "Transport", "tool_hang": "ToolHang"}
 
@@ -277,7 +278,7 @@ def _task(name: str) -> TaskSpec:
         register_kwargs={"task": name},
         expert=_EXPERTS.get(name),
         expert_args=(name,),
-        expert_name=f"{name.capitalize()}Expert ({'two-arm, ' if suite.two_arm else ''}phase-based, privileged state)",
+        expert_name=f"{_ENV_IDS[name]}Expert ({'two-arm, ' if suite.two_arm else ''}phase-based, privileged state)",
         dp_tasks=(f"{name}_lowdim",),
         paper={s: {"steps": _PAPER_STEPS[s], "speedup": v} for s, v in _PAPER[name].items()},
     )

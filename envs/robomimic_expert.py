@@ -200,6 +200,63 @@ class _PhaseExpert:
         raise NotImplementedError
 
 
+class _WristHand(_PhaseExpert):
+    """The shared hand machinery, plus yaw choices the wrist can make (Transport's arms, ToolHang).
+
+    A down-pointing Panda turns its hand about the vertical mostly with its last joint (range +-2.90 rad), the
+    opposite way to the hand's yaw. For a parallel gripper a grasp yaw repeats every pi; of its repeats the arm
+    takes the nearest one that its wrist reaches, and turns toward it at most ``YAW_STEP`` per step, so the
+    reference (which follows the shortest rotation) goes the chosen way even when that is the long way round.
+    """
+
+    WRIST_LIMIT = 2.75  # rad, the last joint's range less a margin
+    HOME_YAW = 0.0  # the hand's yaw at reset, fingers closing along the world x axis (robot0: pi)
+    YAW_STEP = 0.05  # rad per step, below the reference's turn rate
+
+    def __init__(self, env: RoboMimicEnv, robot: int = 0) -> None:
+        super().__init__(env, robot=robot)
+        self.wrist_index = self.sim_env.robots[robot]._ref_joint_pos_indexes[-1]
+
+    def reset(self) -> None:
+        super().reset()
+        # unwrapped (they may pass +-pi), counted from the arm's home yaw: the wrist models below rely on it
+        self.hand_yaw = self.cmd_yaw = nearest_yaw(self.HOME_YAW, _yaw_of(self.rot), 2 * np.pi)
+
+    def act(self) -> np.ndarray:
+        self.hand_yaw += _wrap(_yaw_of(self.rot) - self.hand_yaw)
+        return super().act()
+
+    def wrist_yaw(self, base: float, period: float) -> float:
+        """The yaw ``base + k * period`` nearest the hand's among those the wrist can turn to (unwrapped)."""
+        wrist = float(self.sim.data.qpos[self.wrist_index])
+        near = nearest_yaw(self.hand_yaw, base, period)
+        options = [near + k * period for k in range(-3, 4)]
+        feasible = [y for y in options if abs(wrist - (y - self.hand_yaw)) <= self.WRIST_LIMIT]
+        return min(feasible or options, key=lambda y: abs(y - self.hand_yaw))
+
+    def grasp_then_turn(self, base: float, turn: float, wrist_after: Callable[[float], float]) -> tuple[float, float]:
+        """A grasp yaw ``base + k * pi`` and the yaw after turning the held object by ``turn`` (mod 2 pi), with the
+        least rotation in all, such that the wrist stays in range at both (unwrapped yaws). At the grasp the wrist
+        is predicted from where it is now (the hand is over the object); at the end, where the arm stands
+        elsewhere, by ``wrist_after(yaw)``. There is always such a pair: the range is wider than pi."""
+        wrist, now = float(self.sim.data.qpos[self.wrist_index]), self.hand_yaw
+        near = nearest_yaw(now, base, np.pi)
+        pairs = [
+            (near + k * np.pi, near + k * np.pi + _wrap(turn) + m * 2 * np.pi) for k in range(-3, 4) for m in (-1, 0, 1)
+        ]
+        feasible = [
+            (g, f)
+            for g, f in pairs
+            if abs(wrist - (g - now)) <= self.WRIST_LIMIT and abs(wrist_after(f)) <= self.WRIST_LIMIT
+        ]
+        return min(feasible or pairs, key=lambda p: abs(p[0] - now) + abs(p[1] - p[0]))
+
+    def down(self, yaw: float) -> np.ndarray:
+        """The hand's commanded orientation (pointing down), one ``YAW_STEP`` closer to ``yaw``; once per step."""
+        self.cmd_yaw += float(np.clip(yaw - self.cmd_yaw, -self.YAW_STEP, self.YAW_STEP))
+        return down_rotation(self.cmd_yaw)
+
+
 class LiftExpert(_PhaseExpert):
     """Lift: over the cube, fingers square to its faces; down, close, lift 15 cm.
 

@@ -66,17 +66,32 @@ def test_import_envs_imports_no_simulator():
 def test_the_cli_registry_is_a_lookup_over_the_specs():
     assert eval_envs() == list(task_specs())
     assert get_task("lift") is task_specs()["lift"]
-    assert envs_help(with_expert=True) == "pusht, blockpush, lift, can, square, transport, kitchen, metaworld"
-    assert "tool_hang" in envs_help() and "tool_hang" not in envs_help(with_expert=True)
+    assert (
+        envs_help(with_expert=True)
+        == envs_help()
+        == ("pusht, blockpush, lift, can, square, transport, tool_hang, kitchen, metaworld")
+    )
     assert env_name("metaworld", "hammer-v3") == "metaworld/hammer-v3" and cli_name("metaworld/hammer-v3") == (
         "metaworld --task hammer-v3"
     )
     with pytest.raises(typer.BadParameter, match="unknown env 'nope'"):
         get_task("nope")
-    with pytest.raises(typer.BadParameter, match="tool_hang has no scripted expert"):
-        get_task("tool_hang", need_expert=True)
     with pytest.raises(KeyError):
         task_spec("nope")
+
+
+def test_an_env_without_an_expert_is_refused_where_one_is_needed(monkeypatch):
+    import dataclasses
+
+    from envs import robomimic
+
+    monkeypatch.setitem(robomimic.TASKS, "tool_hang", dataclasses.replace(robomimic.TASKS["tool_hang"], expert=None))
+    assert "tool_hang" in envs_help() and "tool_hang" not in envs_help(with_expert=True)
+    get_task("tool_hang")  # evaluating needs no expert
+    with pytest.raises(typer.BadParameter, match="tool_hang has no scripted expert; envs with one: pusht, "):
+        get_task("tool_hang", need_expert=True)
+    with pytest.raises(LookupError, match="no scripted expert"):
+        task_spec("tool_hang").expert_episode  # noqa: B018
 
 
 def test_experts_resolve_lazily_and_pickle():
@@ -85,8 +100,6 @@ def test_experts_resolve_lazily_and_pickle():
     fn = task_spec("lift").expert_episode
     assert fn.args == ("lift",) and pickle.loads(pickle.dumps(fn)).func is fn.func
     assert task_spec("pusht").expert_episode.__name__ == "expert_episode"
-    with pytest.raises(LookupError, match="no scripted expert"):
-        task_spec("tool_hang").expert_episode  # noqa: B018
 
 
 def test_dp_task_names_map_to_our_envs():

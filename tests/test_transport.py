@@ -79,7 +79,6 @@ def test_the_expert_picks_the_trash_again_when_it_is_not_in_the_trash_bin():
 
 def test_the_expert_is_registered_and_refuses_other_tasks():
     assert TASKS["transport"].expert == "envs.transport_expert:expert_episode"
-    assert TASKS["tool_hang"].expert is None
     with pytest.raises(ValueError, match="plays transport"):
         expert_episode("lift", 0)
 

@@ -1,0 +1,78 @@
+"""RoboMimic ToolHang: the scripted expert's milestones (frame in the stand, tool on the bar), its demo's shape, and
+collect -> train -> eval on a tiny run.
+
+The checkpoint is a tiny one trained in the test (the pipeline is what is checked, not the policy).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+from cli_helpers import run_ok
+
+from checkpoints import load_policy
+from falcon_cli.dataset import read_episodes
+
+if importlib.util.find_spec("robosuite") is None:
+    pytest.skip("robosuite is not installed (extra 'robomimic')", allow_module_level=True)
+
+from envs.robomimic import TASKS, RoboMimicEnv  # noqa: E402
+from envs.tool_hang_expert import ToolHangExpert, expert_episode  # noqa: E402
+
+
+def test_the_expert_stands_the_frame_in_the_tube_before_it_picks_the_tool():
+    env = RoboMimicEnv("tool_hang")
+    try:
+        env.reset(seed=3)
+        expert = ToolHangExpert(env)
+        sim_env = env.sim_env
+        for _ in range(400):
+            env.step(expert.act())
+            if expert.phase == "t_approach":
+                break
+        assert expert.phase == "t_approach"  # the frame is let go and the hand is up, clear of it
+        assert sim_env._check_frame_assembled() and not sim_env._check_tool_on_frame()
+        tip = expert.site("frame_tip_site")
+        assert np.linalg.norm(tip[:2] - expert.tube) < 0.003 and tip[2] < expert.base_top + 0.015
+    finally:
+        env.close()
+
+
+def test_an_expert_demo_hangs_the_tool_with_smooth_actions_and_four_gripper_switches():
+    ep = expert_episode("tool_hang", 4)
+    assert ep["success"] and ep["steps"] == ep["first_success"] + 10 < TASKS["tool_hang"].max_steps
+    assert ep["obs"].shape == (ep["steps"], 53) and ep["action"].shape == (ep["steps"], 7)
+    assert np.abs(ep["action"]).max() <= 1.0
+    assert np.abs(np.diff(ep["action"][:, :6], axis=0)).max() < 0.5  # no bang-bang jumps in the arm action
+    grip = ep["action"][:, 6]
+    assert set(np.unique(grip)) <= {-1.0, 1.0} and int((np.diff(grip) != 0).sum()) == 4  # frame: close, open; tool
+    again = expert_episode("tool_hang", 4)
+    assert np.array_equal(again["action"], ep["action"])  # seeded: the same seed, the same demo
+
+
+def test_the_expert_is_registered_and_refuses_other_tasks():
+    assert TASKS["tool_hang"].expert == "envs.tool_hang_expert:expert_episode"
+    with pytest.raises(ValueError, match="plays tool_hang"):
+        expert_episode("square", 0)
+
+
+def test_collect_train_eval(tmp_path):
+    data = tmp_path / "tool_hang.zarr"
+    result = run_ok(["collect", "tool_hang", "--episodes", "1", "--out", str(data), "--workers", "1"])
+    assert "expert success 1/1" in result.output
+    arrays, ends, attrs = read_episodes(data, ("obs", "action"))
+    assert arrays["obs"].shape == (int(ends[-1]), 53) and arrays["action"].shape == (int(ends[-1]), 7)
+    assert attrs["env"] == "tool_hang" and attrs["seeds"] == [0]
+    ckpt = tmp_path / "ckpt"
+    tiny = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
+    run_ok(["train", "tool_hang", "--data", str(data), "--out", str(ckpt), *tiny])
+    policy = load_policy(ckpt)
+    assert policy.config["env"] == "tool_hang" and (policy.obs_dim, policy.action_dim) == (53, 7)
+    out = tmp_path / "eval.json"
+    args = ["eval", "tool_hang", "--ckpt", str(ckpt), "--episodes", "1", "--solver", "ddim", "--steps", "2"]
+    run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
+    (episode,) = json.loads(out.read_text())["runs"][0]["episodes"]
+    assert episode["steps"] == 700 and not episode["success"]  # a 20-step policy does nothing useful

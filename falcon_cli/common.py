@@ -107,6 +107,11 @@ def _load_checked(env: str, ckpt: Path) -> Any:
     return policy
 
 
+IN_TRAINING = "in_training"
+"""Where a checkpoint that has not reached its targets yet is kept (``checkpoints/ENV/in_training``): it is not the
+env's default, and a later training stage continues it with ``falcon train ENV --init``."""
+
+
 def checkpoint_for(env: str, ckpt: Path | None) -> Path:
     """``ckpt``, or the checkpoint bundled for ``env``; a clear error (exit 2) when there is none."""
     from checkpoints import bundled
@@ -116,9 +121,11 @@ def checkpoint_for(env: str, ckpt: Path | None) -> Path:
     if not (bundled(env) / "config.json").exists():
         name = cli_name(env)
         dp = "" if env.startswith("metaworld/") else f", or a Diffusion Policy {env}_lowdim .ckpt"
+        staged = bundled(env) / IN_TRAINING
+        wip = f"; one still in training (see the model card) is at --ckpt {staged}" if staged.is_dir() else ""
         console.print(
             f"[bold red]error:[/] no checkpoint is bundled for {name} yet; pass --ckpt (ours{dp}), "
-            f"or make one with `falcon collect {name}` and `falcon train {name}`"
+            f"or make one with `falcon collect {name}` and `falcon train {name}`{wip}"
         )
         raise typer.Exit(code=2)
     return bundled(env)

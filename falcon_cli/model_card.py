@@ -319,7 +319,7 @@ def tuned_table(tuned_by_env: dict[str, dict], scores_by_env: dict[str, dict], r
     from .tune.record import best_of
 
     head = ["env", "tuned configuration", "validation: success, trials", "test: success (95% CI)"]
-    head += ["test: reference", "test: hand-tuned DDPM + Falcon", "NFE / env step, tuned / hand"]
+    head += ["test: reference", "test: hand-tuned + Falcon", "NFE / env step, tuned / hand"]
     head += ["ms / env step, tuned / hand", "within 2 points; speed vs hand"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     footers = []
@@ -336,7 +336,7 @@ def tuned_table(tuned_by_env: dict[str, dict], scores_by_env: dict[str, dict], r
             f"{val['success_rate']:.0%}, {_trials(tuning)}" if val else "-",
             f"{t['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
             f"{ref['success_rate']:.0%} ({tuning['reference'].split(',')[0]})" if ref else "-",
-            f"{h['success_rate']:.0%} ({tuned['hand']['arm']})",
+            f"{h['success_rate']:.0%} ({tuned['hand']['solver']}-{tuned['hand']['steps']} {tuned['hand']['arm']})",
             f"{t['nfe_per_step']:.2f} / {h['nfe_per_step']:.2f}",
             f"{t['policy_ms_per_step']:.1f} / {h['policy_ms_per_step']:.1f}",
             f"{ok}; {h['policy_ms_per_step'] / t['policy_ms_per_step']:.2f}x",

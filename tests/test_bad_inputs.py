@@ -382,3 +382,16 @@ def test_a_vector_reset_without_the_autoreset_mode_is_refused():
     agent.act(np.zeros((2, 3), dtype=np.float32))
     with pytest.raises(FalconInputError, match="autoreset_mode=envs.metadata"):
         agent.reset(env_ids=[1])
+
+
+def test_no_bundled_checkpoint_is_one_line_that_names_one_in_training(tmp_path, monkeypatch):
+    import checkpoints
+
+    monkeypatch.setattr(checkpoints, "bundled", lambda env: tmp_path / env)
+    result = CliRunner().invoke(app, ["eval", "tool_hang", "--episodes", "1"])
+    assert result.exit_code == 2 and "no checkpoint is bundled for tool_hang" in result.output, result.output
+    assert "in training" not in result.output and "Traceback" not in result.output
+    staged = tmp_path / "tool_hang" / "in_training"
+    staged.mkdir(parents=True)
+    result = CliRunner().invoke(app, ["eval", "tool_hang", "--episodes", "1"])
+    assert result.exit_code == 2 and f"--ckpt{staged}" in "".join(result.output.split()), result.output

@@ -158,7 +158,8 @@ def test_a_tuned_checkpoint_gets_a_row_against_the_reference_and_the_hand_tuned_
     lines = tuned_table({"blockpush": summary}, {"blockpush": reference}, tmp_path)
     cells = [c.strip() for c in lines[2].strip("|").split("|")]
     assert cells[1:3] == ["ddim-16 warm start 2, T_a 2", "90%, 40 trials"]
-    assert cells[3:6] == ["86% (76%-91%)", "100% (ddpm-100 plain)", "80% (Falcon (shift))"]  # DDPM-100 plain: 100%
+    # the reference (DDPM-100 plain) at 100%; the hand-tuned default named with its solver
+    assert cells[3:6] == ["86% (76%-91%)", "100% (ddpm-100 plain)", "80% (ddpm-100 Falcon (shift))"]
     assert cells[6:] == ["1.10 / 13.80", "5.0 / 30.0", "no; 6.00x"]  # 14 points below the reference, 6x faster
     reference["rows"][0]["summary"]["success_rate"] = 0.87
     cells = tuned_table({"blockpush": summary}, {"blockpush": reference}, tmp_path)[2].split("|")

@@ -14,3 +14,30 @@ def run_ok(args: list[str]):
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output + repr(result.exception)
     return result
+
+
+def collect_train_eval(tmp_path, env: str, obs_dim: int, action_dim: int, max_steps: int) -> dict:
+    """The pipeline on a tiny run: one expert demo collected, a 20-step net trained on it, one eval episode (which
+    such a net fails, so it runs ``max_steps``). Returns the demo's arrays for env-specific checks."""
+    import json
+
+    from checkpoints import load_policy
+    from falcon_cli.dataset import read_episodes
+
+    data = tmp_path / f"{env}.zarr"
+    result = run_ok(["collect", env, "--episodes", "1", "--out", str(data), "--workers", "1"])
+    assert "expert success 1/1" in result.output
+    arrays, ends, attrs = read_episodes(data, ("obs", "action"))
+    assert arrays["obs"].shape == (int(ends[-1]), obs_dim) and arrays["action"].shape == (int(ends[-1]), action_dim)
+    assert attrs["env"] == env and attrs["seeds"] == [0]
+    ckpt = tmp_path / "ckpt"
+    tiny = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
+    run_ok(["train", env, "--data", str(data), "--out", str(ckpt), *tiny])
+    policy = load_policy(ckpt)
+    assert policy.config["env"] == env and (policy.obs_dim, policy.action_dim) == (obs_dim, action_dim)
+    out = tmp_path / "eval.json"
+    args = ["eval", env, "--ckpt", str(ckpt), "--episodes", "1", "--solver", "ddim", "--steps", "2"]
+    run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
+    (episode,) = json.loads(out.read_text())["runs"][0]["episodes"]
+    assert episode["steps"] == max_steps and not episode["success"]  # a 20-step policy does nothing useful
+    return arrays

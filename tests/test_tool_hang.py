@@ -7,14 +7,10 @@ The checkpoint is a tiny one trained in the test (the pipeline is what is checke
 from __future__ import annotations
 
 import importlib.util
-import json
 
 import numpy as np
 import pytest
-from cli_helpers import run_ok
-
-from checkpoints import load_policy
-from falcon_cli.dataset import read_episodes
+from cli_helpers import collect_train_eval
 
 if importlib.util.find_spec("robosuite") is None:
     pytest.skip("robosuite is not installed (extra 'robomimic')", allow_module_level=True)
@@ -60,19 +56,4 @@ def test_the_expert_is_registered_and_refuses_other_tasks():
 
 
 def test_collect_train_eval(tmp_path):
-    data = tmp_path / "tool_hang.zarr"
-    result = run_ok(["collect", "tool_hang", "--episodes", "1", "--out", str(data), "--workers", "1"])
-    assert "expert success 1/1" in result.output
-    arrays, ends, attrs = read_episodes(data, ("obs", "action"))
-    assert arrays["obs"].shape == (int(ends[-1]), 53) and arrays["action"].shape == (int(ends[-1]), 7)
-    assert attrs["env"] == "tool_hang" and attrs["seeds"] == [0]
-    ckpt = tmp_path / "ckpt"
-    tiny = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
-    run_ok(["train", "tool_hang", "--data", str(data), "--out", str(ckpt), *tiny])
-    policy = load_policy(ckpt)
-    assert policy.config["env"] == "tool_hang" and (policy.obs_dim, policy.action_dim) == (53, 7)
-    out = tmp_path / "eval.json"
-    args = ["eval", "tool_hang", "--ckpt", str(ckpt), "--episodes", "1", "--solver", "ddim", "--steps", "2"]
-    run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
-    (episode,) = json.loads(out.read_text())["runs"][0]["episodes"]
-    assert episode["steps"] == 700 and not episode["success"]  # a 20-step policy does nothing useful
+    collect_train_eval(tmp_path, "tool_hang", 53, 7, max_steps=700)

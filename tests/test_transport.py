@@ -6,14 +6,10 @@ The checkpoint is a tiny one trained in the test (the pipeline is what is checke
 from __future__ import annotations
 
 import importlib.util
-import json
 
 import numpy as np
 import pytest
-from cli_helpers import run_ok
-
-from checkpoints import load_policy
-from falcon_cli.dataset import read_episodes
+from cli_helpers import collect_train_eval
 
 if importlib.util.find_spec("robosuite") is None:
     pytest.skip("robosuite is not installed (extra 'robomimic')", allow_module_level=True)
@@ -84,19 +80,5 @@ def test_the_expert_is_registered_and_refuses_other_tasks():
 
 
 def test_collect_train_eval(tmp_path):
-    data = tmp_path / "transport.zarr"
-    result = run_ok(["collect", "transport", "--episodes", "1", "--out", str(data), "--workers", "1"])
-    assert "expert success 1/1" in result.output
-    arrays, ends, attrs = read_episodes(data, ("obs", "action"))
-    assert arrays["obs"].shape == (int(ends[-1]), 59) and arrays["action"].shape == (int(ends[-1]), 14)
-    assert attrs["env"] == "transport" and attrs["seeds"] == [0] and abs(arrays["action"]).max() <= 1.0
-    ckpt = tmp_path / "ckpt"
-    tiny = ["--steps", "20", "--batch-size", "16", "--down-dims", "16,32,64", "--embed-dim", "16", "--threads", "1"]
-    run_ok(["train", "transport", "--data", str(data), "--out", str(ckpt), *tiny])
-    policy = load_policy(ckpt)
-    assert policy.config["env"] == "transport" and (policy.obs_dim, policy.action_dim) == (59, 14)
-    out = tmp_path / "eval.json"
-    args = ["eval", "transport", "--ckpt", str(ckpt), "--episodes", "1", "--solver", "ddim", "--steps", "2"]
-    run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
-    (episode,) = json.loads(out.read_text())["runs"][0]["episodes"]
-    assert episode["steps"] == 700 and not episode["success"]  # a 20-step policy does nothing useful
+    arrays = collect_train_eval(tmp_path, "transport", 59, 14, max_steps=700)
+    assert abs(arrays["action"]).max() <= 1.0

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import hashlib
+import json
 from functools import lru_cache
 from pathlib import Path
 
 from .policy import CheckpointError, DiffusionPolicy, load_our_policy, save_policy
 
 BUNDLED = Path(__file__).parent
+SAMPLER_KEYS = ("falcon", "tuning")  # config.json's sampler recommendations: not part of the checkpoint's identity
 
 
 def load_policy(path: str | Path) -> DiffusionPolicy:
@@ -33,7 +35,9 @@ def load_policy(path: str | Path) -> DiffusionPolicy:
 
 def checkpoint_digest(path: str | Path) -> str:
     """A short content hash of a checkpoint (our directory's ``config.json`` + ``model.safetensors``, or the file),
-    so results and resumable logs know which weights made them, whatever the path.
+    so results and resumable logs know which weights made them, whatever the path. The sampler recommendations in
+    ``config.json`` (``falcon``, ``tuning``: what ``falcon tune --write`` stores) are left out: every run names its
+    sampler in full, so writing a tuned configuration must not orphan the study and the logs that found it.
 
     >>> len(checkpoint_digest("checkpoints/pusht"))
     16
@@ -50,6 +54,10 @@ def _digest(files: tuple[tuple[str, int, int], ...]) -> str:
     h = hashlib.sha256()
     for name, _, _ in files:
         h.update(Path(name).name.encode())
+        if Path(name).name == "config.json":
+            config = {k: v for k, v in json.loads(Path(name).read_text()).items() if k not in SAMPLER_KEYS}
+            h.update(json.dumps(config, sort_keys=True).encode())
+            continue
         with open(name, "rb") as fh:
             for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
                 h.update(block)

@@ -37,18 +37,4 @@ common = {"epsilon": 0.05, "delta": 0.1, "buffer_size": 50, "kappa": 1, "dist": 
 config["falcon"] = {s: {**common, "k_min": k} for s, k in (("ddpm", 10), ("ddim", 30), ("dpmsolver++", 30))}
 open(path, "w").write(json.dumps(config, indent=1) + "\n")
 PY
-# One training log for the chain: the stage, the step and seconds counted from the first stage's start.
-.venv/bin/python - "${STAGES[@]}" <<'PY'
-import csv
-import sys
-rows, step0, sec0 = [], 0, 0.0
-for i, run in enumerate(sys.argv[1:], 1):
-    with open(f"{run}/train_log.csv") as f:
-        part = list(csv.DictReader(f))
-    for r in part:
-        rows.append([i, int(r["step"]) + step0, r["loss"], r["lr"], round(float(r["elapsed_s"]) + sec0, 1)])
-    step0, sec0 = rows[-1][1], rows[-1][4]
-with open("checkpoints/blockpush/train_log.csv", "w", newline="") as f:
-    csv.writer(f).writerows([["stage", "step", "loss", "lr", "elapsed_s"], *rows])
-print(f"checkpoints/blockpush/train_log.csv: {len(rows)} rows, {step0} steps, {sec0 / 60:.0f} min")
-PY
+join_logs checkpoints/blockpush/train_log.csv

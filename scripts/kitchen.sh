@@ -22,3 +22,4 @@ stage results/kitchen_ckpt "" 15000 50 3e-4
 stage results/kitchen_ckpt2 results/kitchen_ckpt 5500 52 2e-4
 stage results/kitchen_ckpt3 results/kitchen_ckpt2 4800 42 1e-4
 $F convert "${STAGES[-1]}" checkpoints/kitchen --half
+join_logs checkpoints/kitchen/train_log.csv

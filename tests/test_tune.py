@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -190,3 +191,86 @@ def test_the_survivors_table_shows_a_repeated_configuration_once_with_its_count(
     cols = {c.header: list(c._cells) for c in table.columns}
     assert cols["trial"] == ["ref", "3", "7", "0"] and cols["trials"] == ["", "3", "1", "1"]
     assert cols["configuration"][1] == "[bold]ddim-3 warm start 2[/]" and cols["speedup"][1] == "50.00x"
+
+
+def _kept(number: int, point: Point, value: float, reuse: float | None, seeds: int = 10) -> dict:
+    summary = {"success_rate": 1.0, "policy_ms_per_step": value, "nfe_per_step": float(point.steps)}
+    if reuse is not None:
+        summary["reuse_rate"] = reuse
+    rung = {"seeds": seeds, "summary": summary, "paired": {"wins": 0, "losses": 0}}
+    return {"number": number, "label": point.label, "point": asdict(point), "verdict": "kept", "value": value,
+            "last_rung": rung}  # fmt: skip
+
+
+def test_the_final_folds_inert_falcon_into_plain_and_remeasures_the_near_ties_interleaved():
+    """Lift, 2026-12-22: a DDIM-2 Falcon that reused nothing beat plain DDIM-2 by wall-clock noise. The final runs
+    the near-ties again in rotated blocks and names plain DDIM-2; a candidate that loses seeds there is dropped."""
+    from falcon_cli.tune.final import finalists, run_final, winner_record
+
+    falcon = Point("Falcon", "ddim", 2, 8, {"epsilon": 0.54}, setting="tuned")
+    plain2, plain3 = Point("plain", "ddim", 2, 8), Point("plain", "ddim", 3, 8)
+    warm = Point("warm start", "ddim", 4, 8, warm={"steps": 2, "source": "chunk"})
+    records = [_kept(5, falcon, 4.2, 0.0), _kept(1, plain2, 4.9, None), _kept(7, warm, 4.5, None)]
+    records += [_kept(2, plain3, 4.4, None), _kept(3, Point("plain", "ddim", 8, 8), 9.0, None)]
+    records.append(
+        _kept(9, Point("Falcon", "ddim", 3, 8, {"epsilon": 0.1}, setting="tuned"), 4.3, 0.3) | {"verdict": "worse"}
+    )
+    cands = finalists(records)
+    assert [(p.label, r["number"]) for p, r in cands] == [
+        ("ddim-2 plain, T_a 8", 5),
+        ("ddim-3 plain, T_a 8", 2),
+        ("ddim-4 warm start 2, T_a 8", 7),
+    ]  # fmt: skip  (plain DDIM-2 once, from the faster repeat; DDIM-8 is no near-tie; a dropped trial never is)
+    calls = []
+    ms = {"ddim-2 plain, T_a 8": 4.0, "ddim-3 plain, T_a 8": 5.0, "ddim-4 warm start 2, T_a 8": 3.0}
+
+    def evaluate(point, seeds):
+        calls.append((point.label, tuple(seeds)))
+        ok = [not (point.warm and s % 4 == 0) for s in seeds]  # the warm start loses every fourth seed
+        return ok, {"success_rate": sum(ok) / len(ok), "policy_ms_per_step": ms[point.label], "reuse_rate": 0.0}
+
+    seeds = list(range(10))
+    final = run_final(cands, seeds, [True] * 10, evaluate, "policy_ms_per_step", blocks=5)
+    blocks = [c for c in calls if len(c[1]) == 2]
+    assert [c[1] for c in blocks[::3]] == [(0, 1), (2, 3), (4, 5), (6, 7), (8, 9)]  # every block, all three
+    assert [c[0][5] for c in blocks[:6]] == ["2", "3", "4", "3", "4", "2"]  # the order rotates per block
+    assert [f["label"] for f in final] == ["ddim-2 plain, T_a 8", "ddim-3 plain, T_a 8", "ddim-4 warm start 2, T_a 8"]
+    assert final[0]["folded"] and final[0]["from_trial"] == 5 and final[0]["ok"]
+    assert not final[2]["ok"] and final[2]["paired"]["losses"] == 3  # fastest, but it lost 3 seeds: not the winner
+    best = winner_record(final)
+    assert best["point"] == asdict(plain2) and best["last_rung"]["seeds"] == 10 and best["value"] == 4.0
+
+
+def test_a_single_finalist_the_search_ran_to_the_end_is_not_run_again():
+    from falcon_cli.tune.final import finalists, run_final, winner_record
+
+    records = [_kept(0, Point("plain", "ddim", 4, 8), 2.0, None), _kept(1, Point("plain", "ddim", 16, 8), 8.0, None)]
+
+    def evaluate(point, seeds):
+        raise AssertionError("nothing should run")
+
+    final = run_final(finalists(records), list(range(10)), [True] * 10, evaluate, "policy_ms_per_step")
+    assert len(final) == 1 and not final[0]["remeasured"] and winner_record(final)["label"] == "ddim-4 plain, T_a 8"
+    assert finalists([r | {"verdict": "slower"} for r in records]) == [] and winner_record([]) is None
+    with pytest.raises(ValueError, match="tie >= 0"):
+        finalists(records, tie=-0.1)
+
+
+def test_writing_the_winner_keeps_the_checkpoint_digest_so_the_study_resumes(tmp_path):
+    """``--write`` stores sampler recommendations in config.json; the study's name and the episode log's keys use
+    the checkpoint's digest, which must not change with them (else a resumed tune starts anew), and must change
+    with the model."""
+    from checkpoints import checkpoint_digest
+    from falcon_cli.tune.record import write_tuning
+
+    ckpt = tmp_path / "pusht"
+    shutil.copytree(bundled("pusht"), ckpt)
+    before = checkpoint_digest(ckpt)
+    falcon = {"epsilon": 0.3, "delta": 0.1, "k_min": 10, "buffer_size": 20, "kappa": 1.0, "dist": "rms"}
+    write_tuning(ckpt, Point("Falcon", "ddim", 4, 8, falcon, setting="tuned"), {"trials": 3})
+    assert json.loads((ckpt / "config.json").read_text())["falcon"]["ddim"] == falcon
+    assert checkpoint_digest(ckpt) == before
+    config = json.loads((ckpt / "config.json").read_text())
+    config["horizon"] = config["horizon"] + 1  # the model itself: another checkpoint
+    (ckpt / "config.json").write_text(json.dumps(config))
+    assert checkpoint_digest(ckpt) != before

@@ -95,8 +95,9 @@ def tune(
     from ..bench.report import machine_description
     from ..runner import run_arm
     from ..summary import summarize
+    from .final import TIE, finalists, run_final, winner_record
     from .record import write_tuning
-    from .report import plot_trials, survivors_table
+    from .report import final_table, plot_trials, survivors_table
     from .search import SearchSettings, best_record, open_study, run_search, trial_records
     from .space import in_space, params_of, suggest
 
@@ -138,7 +139,7 @@ def tune(
     with progress_bar() as progress:
         bar = progress.add_task(f"{env}: trials", total=trials)
 
-        def evaluate(point: Point, seeds: list[int]) -> tuple[list[bool], dict]:
+        def evaluate(point: Point, seeds: list[int], log: Path = log) -> tuple[list[bool], dict]:
             before = set(progress.task_ids)
             spec = point.run_spec(env, extra)
             eps = run_arm(env, str(ckpt), spec, seeds, workers, log, True, None, progress, threads)
@@ -152,11 +153,24 @@ def tune(
             lambda trial: suggest(trial, recommended, ta, k), evaluate, on_trial=lambda: progress.advance(bar),
         )  # fmt: skip
         seeds = list(range(seed, seed + rung_seeds[-1]))
-        ref_summary = evaluate(ref_point, seeds)[1]
-    records = trial_records(study)
-    best = best_record(records)
+        ref_success, ref_summary = evaluate(ref_point, seeds)
+        records = trial_records(study)
+        for r in records:  # studies from before the fold kept no reuse_rate: the episode log has it
+            rung = r["last_rung"]
+            if r["verdict"] == "kept" and r["point"]["falcon"] and "reuse_rate" not in rung["summary"]:
+                rung["summary"]["reuse_rate"] = evaluate(Point(**r["point"]), seeds[: rung["seeds"]])[1]["reuse_rate"]
+        # the near-ties again, interleaved, in a log of their own (resumable; a study with more trials starts anew)
+        final_log = out / f"final-{len(records)}.jsonl"
+        candidates = finalists(records, TIE if objective == "wall" else 0.0)
+        final = run_final(
+            candidates, seeds, ref_success, lambda p, s: evaluate(p, s, final_log), settings.measure,
+            settings.margin, settings.alpha,
+        )  # fmt: skip
+    best = winner_record(final)
     ref = {"label": ref_point.label, "summary": ref_summary}
-    console.print(survivors_table(records, ref, best, objective))
+    console.print(survivors_table(records, ref, best_record(records), objective))
+    if final and final[0]["remeasured"]:
+        console.print(final_table(final, ref, objective))
     summary = {
         "schema_version": 1,
         "env": env,
@@ -172,6 +186,8 @@ def tune(
         "alpha": settings.alpha,
         "reference": ref,
         "trials": records,
+        "search_best": best_record(records),
+        "final": final,
         "best": best,
         "this_run": {"new_trials": len(study.trials) - done_before, "seconds": time.perf_counter() - start},
     }
@@ -179,18 +195,23 @@ def tune(
     plot_trials(out / "tune.png", env, records, ref, best, objective)
     console.print(f"wrote {out / 'tune.json'}, {out / 'tune.png'} and the study {out / 'study.db'}")
     if best is None:
-        console.print("no configuration kept the reference's success on every rung: nothing to write")
+        console.print("no configuration kept the reference's success on every rung and in the final: nothing to write")
         return
     winner = Point(**best["point"])
     s = best["last_rung"]["summary"]
     console.print(
         f"winner: {winner.label}: success {s['success_rate']:.0%} (reference {ref_summary['success_rate']:.0%})"
     )
+    if best["folded"]:
+        console.print(f"  (trial {best['number']} was Falcon, but it reused no chunk: the winner is its plain solver)")
     if write:
         record = {k: summary[k] for k in ("objective", "seeds", "rungs", "margin", "date", "machine", "command")}
         record.update(reference=ref["label"], trials=len(records), kept=sum(r["verdict"] == "kept" for r in records))
         record["configurations"] = len({r["label"] for r in records})  # TPE proposes a good one again and again
         record["result"] = {k: s[k] for k in ("success_rate", "nfe_per_step", "policy_ms_per_step")}
+        record["final"] = [
+            {k: f[k] for k in ("label", "from_trial", "folded", "search_value", "value", "ok")} for f in final
+        ]  # fmt: skip
         path = write_tuning(Path(ckpt), winner, record)
         console.print(f"wrote the winner into {path}; `falcon eval {env}` now runs it by default")
 

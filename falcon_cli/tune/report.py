@@ -40,6 +40,28 @@ def survivors_table(records: list[dict], reference: dict, best: dict | None, obj
     return table
 
 
+def final_table(final: list[dict], reference: dict, objective: str) -> Table:
+    """The finalists (the near-ties, inert Falcon as plain), measured again interleaved on the final seeds, the
+    winner first."""
+    table = Table(title="final: the near-ties again, interleaved on the same seeds (winner first)")
+    for col in ("from trial", "configuration", "success (95% CI)", "vs reference", "kept"):
+        table.add_column(col, justify="left" if col in ("configuration", "success (95% CI)") else "right")
+    table.add_column("search" if objective == "nfe" else "search ms", justify="right")
+    table.add_column("NFE / env step" if objective == "nfe" else "ms / env step", justify="right")
+    table.add_column("speedup", justify="right")
+    ref = reference["summary"]
+    key = "policy_ms_per_step" if objective == "wall" else "nfe_per_step"
+    for i, f in enumerate(final):
+        p = f["paired"]
+        label = f["label"] + (" (folded: Falcon reused nothing)" if f["folded"] else "")
+        table.add_row(
+            str(f["from_trial"]), f"[bold]{label}[/]" if i == 0 and f["ok"] else label, success_cell(f["summary"]),
+            f"+{p['wins']} / -{p['losses']}", "yes" if f["ok"] else "no", f"{f['search_value']:.2f}",
+            f"{f['value']:.2f}", f"{ref[key] / f['value']:.2f}x",
+        )  # fmt: skip
+    return table
+
+
 def plot_trials(path: Path, env: str, records: list[dict], reference: dict, best: dict | None, objective: str) -> None:
     """Success against compute per env step for every trial at the last rung it ran (hollow: dropped)."""
     import matplotlib

@@ -31,6 +31,7 @@ from .paired import paired_check
 
 MEASURES = {"wall": "policy_ms_per_step", "nfe": "nfe_per_step"}
 KEPT = ("success_rate", "success_ci95", "nfe_per_step", "policy_ms_per_step", "nfe_mean", "latency_ms_p50")
+KEPT_IF_THERE = ("reuse_rate", "nfe_score_mean")  # Falcon's: the final folds a Falcon that never reused into plain
 # evaluate(point, seeds) -> (success per seed, in seed order; a summary with at least KEPT)
 Evaluate = Callable[[Point, list[int]], tuple[list[bool], dict]]
 
@@ -139,7 +140,8 @@ def run_search(
             success, summary = evaluate(point, seeds[:n])
             check = paired_check(success, reference_success(n), settings.margin, settings.alpha, final=r == last)
             compute = float(summary[settings.measure])
-            record = {"seeds": n, "summary": {k: summary[k] for k in KEPT}, "paired": check.to_dict()}
+            kept = {k: summary[k] for k in KEPT} | {k: summary[k] for k in KEPT_IF_THERE if k in summary}
+            record = {"seeds": n, "summary": kept, "paired": check.to_dict()}
             trial.set_user_attr(f"rung_{r}", record)
             trial.set_user_attr("rungs_run", r + 1)
             if not check.ok:

@@ -20,17 +20,16 @@ With one finalist that the search already ran to the end, nothing runs again.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict
 
 from ..bench.frontier import Point
 from .paired import paired_check
+from .search import Evaluate
 
 TIE = 0.10
 LIMIT = 4
 BLOCKS = 5
-# evaluate(point, seeds) -> (success per seed, summary over those seeds); the final's log is its own
-Evaluate = Callable[[Point, list[int]], tuple[list[bool], dict]]
 
 
 def is_inert(record: dict) -> bool:

@@ -8,6 +8,7 @@ from pathlib import Path
 from rich.table import Table
 
 from ..bench.report import success_cell
+from .search import MEASURES
 
 
 def survivors_table(records: list[dict], reference: dict, best: dict | None, objective: str) -> Table:
@@ -20,7 +21,7 @@ def survivors_table(records: list[dict], reference: dict, best: dict | None, obj
     table.add_column("ms / env step", justify="right")
     table.add_column("speedup", justify="right")
     ref = reference["summary"]
-    key = "policy_ms_per_step" if objective == "wall" else "nfe_per_step"
+    key = MEASURES[objective]
     repeats: dict[str, list[dict]] = {}
     for r in sorted((r for r in records if r["verdict"] == "kept"), key=lambda r: (r["value"], r["number"])):
         repeats.setdefault(r["label"], []).append(r)
@@ -50,7 +51,7 @@ def final_table(final: list[dict], reference: dict, objective: str) -> Table:
     table.add_column("NFE / env step" if objective == "nfe" else "ms / env step", justify="right")
     table.add_column("speedup", justify="right")
     ref = reference["summary"]
-    key = "policy_ms_per_step" if objective == "wall" else "nfe_per_step"
+    key = MEASURES[objective]
     for i, f in enumerate(final):
         p = f["paired"]
         label = f["label"] + (" (folded: Falcon reused nothing)" if f["folded"] else "")
@@ -69,7 +70,7 @@ def plot_trials(path: Path, env: str, records: list[dict], reference: dict, best
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    key = "policy_ms_per_step" if objective == "wall" else "nfe_per_step"
+    key = MEASURES[objective]
     unit = "agent ms per env step" if objective == "wall" else "network calls per env step"
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for r in records:

@@ -9,12 +9,12 @@ import json
 import math
 import os
 from collections.abc import Callable
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import typer
 
+from .pool import worker_pool
 from .registry import cli_name, get_task
 from .ui import console, progress_bar
 
@@ -217,7 +217,7 @@ def run_expert(episode_fn: Callable[[int], dict], seeds: list[int], workers: int
                 out.append(episode_fn(s))
                 bar.advance(task)
         else:
-            with get_context("spawn").Pool(workers) as pool:
+            with worker_pool(workers) as pool:
                 for r in pool.imap(episode_fn, seeds, chunksize=1):
                     out.append(r)
                     bar.advance(task)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 import typer
 
 from .bench import bench_app
@@ -44,11 +48,48 @@ def _root(
     """Falcon: fast visuomotor diffusion policies via partial denoising (ICML 2025), reference implementation."""
 
 
-app.command(name="eval", no_args_is_help=True)(eval_command)
+# What Ctrl-C leaves behind, per command (the default: nothing to continue)
+RESUME_HINTS = {
+    "eval": "the episodes finished so far are in the run's episode log: the same command with --resume finishes it",
+    "bench": "the episodes finished so far are in the episode logs: the same command continues them",
+    "tune": "finished trials and episodes are kept: the same command resumes the study",
+    "train": "the last checkpoint written (every --save-every steps) is in --out: --init continues from it",
+    "collect": "nothing was written: the demos are saved when every episode has run",
+}
+
+
+def interruptible(command: Callable[..., Any], name: str) -> Callable[..., Any]:
+    """``command`` with Ctrl-C ending in one line on stderr that says what was kept, and exit code 130 (the shell's
+    128 + SIGINT), instead of Click's bare "Aborted!" or a traceback from inside a trial or an episode.
+
+    >>> run = interruptible(lambda: (_ for _ in ()).throw(KeyboardInterrupt), "tune")
+    >>> try:
+    ...     run()
+    ... except typer.Exit as stop:
+    ...     print(stop.exit_code)
+    130
+    """
+
+    @functools.wraps(command)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except KeyboardInterrupt:
+            hint = RESUME_HINTS.get(name.split()[0])
+            typer.echo(f"\nfalcon {name}: interrupted" + (f"; {hint}" if hint else ""), err=True)
+            raise typer.Exit(130) from None
+
+    return run
+
+
+app.command(name="eval", no_args_is_help=True)(interruptible(eval_command, "eval"))
 for command in (collect, expert, train, tune, convert, version):
-    app.command()(command)
-app.add_typer(plot_app, name="plot")
-app.add_typer(bench_app, name="bench")
+    app.command()(interruptible(command, command.__name__))
+for group, sub in (("plot", plot_app), ("bench", bench_app)):
+    for info in sub.registered_commands:
+        name = info.name or info.callback.__name__.replace("_", "-")
+        info.callback = interruptible(info.callback, f"{group} {name}")
+    app.add_typer(sub, name=group)
 
 
 if __name__ == "__main__":

@@ -312,7 +312,9 @@ def tuned_table(tuned_by_env: dict[str, dict], scores_by_env: dict[str, dict], r
     hand-tuned default on the test seeds, in compute per env step; empty when none is tuned.
 
     The targets (issue: ``falcon tune``) are read off the last two columns: success within 2 points of the
-    reference, and compute per env step at most 1.1x the hand-tuned default's.
+    reference, and compute per env step at most 1.1x the hand-tuned default's. A checkpoint tuned again since its
+    ``tuned.json`` was written shows its new configuration with the test columns empty until ``scripts/tuned.sh``
+    reruns them (the old rows measured another configuration).
     """
     if not tuned_by_env:
         return []
@@ -328,12 +330,18 @@ def tuned_table(tuned_by_env: dict[str, dict], scores_by_env: dict[str, dict], r
         t, h = tuned["tuned"]["summary"], tuned["hand"]["summary"]
         ref = _reference(tuning, scores_by_env.get(env))
         val = tuning.get("result", {})
+        label = best_of({"tuning": tuning}).label
+        record = f"{val['success_rate']:.0%}, {_trials(tuning)}" if val else "-"
+        if not _matches(tuned["tuned"], tuning["best"]):  # retuned since its test-seed check: those rows are stale
+            cells = [env, label, record, *["-"] * 5, f"test seeds not run yet: `bash scripts/tuned.sh {env}`"]
+            lines.append("| " + " | ".join(cells) + " |")
+            continue
         lo, hi = t["success_ci95"]
         ok = "-" if ref is None else "yes" if t["success_rate"] >= ref["success_rate"] - 0.02 - 1e-9 else "no"
         cells = [
             env,
-            best_of({"tuning": tuning}).label,
-            f"{val['success_rate']:.0%}, {_trials(tuning)}" if val else "-",
+            label,
+            record,
             f"{t['success_rate']:.0%} ({lo:.0%}-{hi:.0%})",
             f"{ref['success_rate']:.0%} ({tuning['reference'].split(',')[0]})" if ref else "-",
             f"{h['success_rate']:.0%} ({tuned['hand']['solver']}-{tuned['hand']['steps']} {tuned['hand']['arm']})",

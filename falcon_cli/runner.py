@@ -21,9 +21,10 @@ import re
 import resource
 import time
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
+
+from .pool import worker_pool
 
 PROTOCOLS = ("success", "paper")
 
@@ -341,7 +342,7 @@ def run_arm(
             for j in jobs:
                 finish(run_episode(j))
         else:
-            with get_context("spawn").Pool(workers) as pool:
+            with worker_pool(workers) as pool:
                 for rec in pool.imap_unordered(run_episode, jobs):
                     finish(rec)
     finally:

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import signal
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +19,9 @@ from typer.testing import CliRunner
 
 import envs  # noqa: F401  (registers the envs)
 from checkpoints import bundled
+from falcon_cli import runner
 from falcon_cli.main import app
+from falcon_cli.pool import worker_pool
 from falcon_cli.runner import RunSpec, read_log, run_key
 from wrappers import FalconActionChunkWrapper, FalconConfig, FalconInputError
 
@@ -142,6 +146,35 @@ def test_a_resumed_log_of_another_env_is_not_reused(tmp_path):
     log.write_text(json.dumps(rec) + "\n")
     _ok(["eval", "pusht", "--episodes", "1", "--json", str(out), "--resume", *FAST])
     assert json.loads(out.read_text())["runs"][0]["episodes"][0]["score"] >= 0.0  # ran again, not merged
+
+
+def test_ctrl_c_ends_in_one_line_with_exit_130_and_resume_finishes_the_log(tmp_path, monkeypatch):
+    out, real, seeds = tmp_path / "e.json", runner.run_episode, []
+
+    def interrupted(job):  # Ctrl-C arrives during the second episode
+        seeds.append(job[3])  # the job's seed
+        if len(seeds) > 1:
+            raise KeyboardInterrupt
+        return real(job)
+
+    monkeypatch.setattr(runner, "run_episode", interrupted)
+    result = CliRunner().invoke(app, ["eval", "pusht", "--episodes", "2", "--json", str(out), *FAST])
+    assert result.exit_code == 130, result.output + repr(result.exception)
+    assert "Traceback" not in result.output and "Aborted" not in result.output
+    assert "falcon eval: interrupted; " in result.output and "--resume" in result.output
+    log = tmp_path / "e.json.episodes.jsonl"
+    assert [json.loads(line)["episode"]["seed"] for line in log.read_text().splitlines()] == seeds[:1]
+    monkeypatch.setattr(runner, "run_episode", real)
+    _ok(["eval", "pusht", "--episodes", "2", "--json", str(out), "--resume", *FAST])
+    assert [e["seed"] for e in json.loads(out.read_text())["runs"][0]["episodes"]] == seeds
+
+
+def test_pool_workers_leave_ctrl_c_to_the_driver():
+    """A terminal's Ctrl-C reaches every worker too; they ignore it (no traceback each) and the driver handles it."""
+    with worker_pool(1) as pool:
+        pid = pool.apply(os.getpid)
+        os.kill(pid, signal.SIGINT)
+        assert pool.apply(os.getpid) == pid and pool.apply(abs, (-3,)) == 3
 
 
 def test_outputs_are_checked_before_the_run(tmp_path):

@@ -22,6 +22,8 @@ MODULES = [
     "checkpoints.dp_loader",
     "checkpoints.config_schema",
     "falcon_cli.runner",
+    "falcon_cli.pool",
+    "falcon_cli.main",
     "checkpoints",
     "checkpoints.policy",
     "checkpoints.training",

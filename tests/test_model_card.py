@@ -171,4 +171,9 @@ def test_a_tuned_checkpoint_gets_a_row_against_the_reference_and_the_hand_tuned_
         assert "ran ddim-6 plain, T_a 2, not the checkpoint's tuned configuration" in str(e)
     else:
         raise AssertionError("a result of another configuration was accepted")
+    tuning["best"] = {**best, "steps": 8}  # tuned again: the test-seed rows measured ddim-16, not this
+    (tmp_path / "blockpush" / "config.json").write_text(json.dumps({"tuning": tuning}))
+    cells = [c.strip() for c in tuned_table({"blockpush": summary}, {"blockpush": reference}, tmp_path)[2].split("|")]
+    assert cells[2] == "ddim-8 warm start 2, T_a 2" and cells[4:9] == ["-"] * 5
+    assert cells[9] == "test seeds not run yet: `bash scripts/tuned.sh blockpush`"
     assert tuned_table({}, {}, tmp_path) == []

@@ -78,7 +78,7 @@ def test_what_fails_only_the_last_rung_does_not_crowd_out_the_winner(tmp_path):
     assert eight["verdict"] == "slower" and eight["rungs_run"] == 1  # no faster than the incumbent DDIM-4: stopped
 
 
-def test_a_study_resumes_after_an_interruption_without_rerunning_finished_trials(tmp_path):
+def test_a_study_resumes_after_an_interruption_without_rerunning_finished_trials(tmp_path, capfd):
     class Interrupted(Synthetic):
         def __call__(self, point, seeds):
             if len(self.calls) == 6:
@@ -88,6 +88,7 @@ def test_a_study_resumes_after_an_interruption_without_rerunning_finished_trials
     first = Interrupted()
     with pytest.raises(KeyboardInterrupt):
         _search(tmp_path, 20, first)
+    assert "KeyboardInterrupt" not in capfd.readouterr().err  # Optuna's warning with a traceback is left out
     before = [(t.number, t.state.name, t.value, t.params) for t in open_study_trials(tmp_path)]
     stopped = [b for b in before if b[1] == "FAIL"]
     assert len(stopped) == 1  # Optuna marks the trial Ctrl-C stopped as failed

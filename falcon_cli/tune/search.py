@@ -20,6 +20,7 @@ study alone.
 
 from __future__ import annotations
 
+import logging
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -79,7 +80,28 @@ def _optuna():
 
         raise typer.BadParameter('falcon tune needs optuna: pip install ".[tune]"') from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    trials_log = logging.getLogger("optuna.study._optimize")
+    if not any(isinstance(f, _QuietInterrupt) for f in trials_log.filters):
+        trials_log.addFilter(_QuietInterrupt())
     return optuna
+
+
+class _QuietInterrupt(logging.Filter):
+    """Drops Optuna's two warnings about a trial that Ctrl-C stopped (the first carries a traceback): the CLI
+    says it in one line, and the trial, marked failed, runs again on resume. Other failures are logged as before."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.interrupted = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt):
+            self.interrupted = True
+            return False
+        if self.interrupted and "failed with value" in record.getMessage():
+            self.interrupted = False
+            return False
+        return True
 
 
 def open_study(path: Path, name: str, settings: SearchSettings, known: Sequence[dict]) -> Any:

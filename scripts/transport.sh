@@ -22,5 +22,7 @@ source scripts/train_stages.sh
 stage results/transport_ckpt "" 12000 70 3e-4
 # 2026-12-22 (session 21): THREADS=1 (a `falcon tune` used the other core); stopped by its budget
 stage results/transport_ckpt2 results/transport_ckpt 3400 110 3e-4
+# 2026-12-22 (session 22): THREADS=1 (a `falcon tune` used the other core)
+stage results/transport_ckpt3 results/transport_ckpt2 3400 100 3e-4
 $F convert "${STAGES[-1]}" checkpoints/transport/in_training --half
 join_logs checkpoints/transport/in_training/train_log.csv

@@ -302,9 +302,10 @@ def _reference(tuning: dict, scores: dict | None) -> dict | None:
 
 
 def _trials(tuning: dict) -> str:
-    """``200 trials`` (``, 60 configurations`` where the record counts them: TPE repeats the good ones)."""
+    """``200 trials`` (``, 60 configurations`` where they differ: studies before 2026-12-23 ran TPE's repeats of a
+    configuration as trials of their own)."""
     n = tuning.get("configurations")
-    return f"{tuning['trials']} trials" + (f", {n} configurations" if n else "")
+    return f"{tuning['trials']} trials" + (f", {n} configurations" if n and n != tuning["trials"] else "")
 
 
 def tuned_table(tuned_by_env: dict[str, dict], scores_by_env: dict[str, dict], root: Path) -> list[str]:

@@ -14,7 +14,14 @@ from checkpoints import bundled, load_policy
 from falcon_cli.bench.frontier import Point
 from falcon_cli.eval_command import EvalOptions, tuned_defaults
 from falcon_cli.tune.paired import paired_check, sign_test_p
-from falcon_cli.tune.search import SearchSettings, best_record, open_study, run_search, trial_records
+from falcon_cli.tune.search import (
+    REPEATS_IN_A_ROW,
+    SearchSettings,
+    best_record,
+    open_study,
+    run_search,
+    trial_records,
+)
 
 STEPS = (1, 2, 3, 4, 6, 8, 12, 16)
 
@@ -39,16 +46,28 @@ def propose(trial) -> Point:
     return Point("plain", "ddim", trial.suggest_categorical("steps", STEPS), 8)
 
 
-def _search(tmp_path: Path, trials: int, evaluate, known=({"steps": 16},)):
+def _search(tmp_path: Path, trials: int, evaluate, known=({"steps": 16},), runs: list | None = None):
     settings = SearchSettings(objective="nfe", rungs=(4, 12, 40), trials=trials)
     study = open_study(tmp_path / "study.db", "synthetic", settings, list(known))
-    run_search(study, settings, Point("plain", "ddim", 16, 8), propose, evaluate)
+    this_run = run_search(study, settings, Point("plain", "ddim", 16, 8), propose, evaluate)
+    if runs is not None:
+        runs.append(this_run)
     return study
 
 
+def judged(study) -> list:
+    """The trials that ran a configuration (a repeat is told failed with ``repeat_of``)."""
+    return [t for t in study.trials if "repeat_of" not in t.user_attrs]
+
+
 def test_the_search_finds_the_known_optimum_and_drops_what_loses_success(tmp_path):
-    study = _search(tmp_path, 30, Synthetic())
+    runs: list[dict] = []
+    study = _search(tmp_path, 30, Synthetic(), runs=runs)
+    # 8 configurations in the space: each runs once, then the sampler's repeats end the search, not the 30 trials
+    assert runs[0]["configurations"] == 8 and runs[0]["stopped"] == "repeats"
+    assert runs[0]["repeats"] >= REPEATS_IN_A_ROW and len(study.trials) == 8 + runs[0]["repeats"]
     records = trial_records(study)
+    assert sorted(r["label"] for r in records) == sorted(f"ddim-{n} plain, T_a 8" for n in STEPS)
     best = best_record(records)
     assert best["label"] == "ddim-4 plain, T_a 8" and best["value"] == 0.5
     verdicts = {r["label"]: r["verdict"] for r in records}
@@ -88,19 +107,45 @@ def test_a_study_resumes_after_an_interruption_without_rerunning_finished_trials
     first = Interrupted()
     with pytest.raises(KeyboardInterrupt):
         _search(tmp_path, 20, first)
-    assert "KeyboardInterrupt" not in capfd.readouterr().err  # Optuna's warning with a traceback is left out
-    before = [(t.number, t.state.name, t.value, t.params) for t in open_study_trials(tmp_path)]
+    assert "KeyboardInterrupt" not in capfd.readouterr().err  # nothing from Optuna: the CLI's one line says it
+    trials = open_study_trials(tmp_path)
+    before = [(t.number, t.state.name, t.value, t.params) for t in trials if "repeat_of" not in t.user_attrs]
     stopped = [b for b in before if b[1] == "FAIL"]
-    assert len(stopped) == 1  # Optuna marks the trial Ctrl-C stopped as failed
-    again = Synthetic()
-    study = _search(tmp_path, 5, again)
+    assert len(stopped) == 1  # the trial Ctrl-C stopped is told failed
+    again, runs = Synthetic(), []
+    study = _search(tmp_path, 3, again, runs=runs)
     for number, state, value, _ in before:  # finished trials are kept as they were
         if state in ("COMPLETE", "PRUNED"):
             assert study.trials[number].state.name == state and study.trials[number].value == value
-    assert len(study.trials) == len(before) + 5
-    rerun = [t for t in study.trials[len(before) :] if t.params == stopped[0][3]]
+    assert runs[0]["configurations"] == 3 and len(judged(study)) == len(before) + 3
+    rerun = [t for t in judged(study)[len(before) :] if t.params == stopped[0][3]]
     assert len(rerun) == 1 and rerun[0].state.name in ("COMPLETE", "PRUNED")  # the stopped one ran again, once
-    assert again.calls[0][0] == "ddim-16 plain, T_a 8"  # the reference, then the stopped trial first
+    assert again.calls[0][0] == f"ddim-{stopped[0][3]['steps']} plain, T_a 8"  # the stopped trial runs first
+
+
+def test_a_repeated_configuration_is_not_rerun_not_counted_and_not_taught_to_the_sampler(tmp_path):
+    def same(trial) -> Point:  # a sampler that proposes DDIM-8 and nothing else
+        return Point("plain", "ddim", trial.suggest_categorical("steps", (8,)), 8)
+
+    evaluate, settings = Synthetic(), SearchSettings(objective="nfe", rungs=(4, 12, 40), trials=5)
+    study = open_study(tmp_path / "study.db", "same", settings, [])
+    this_run = run_search(study, settings, Point("plain", "ddim", 16, 8), same, evaluate)
+    assert this_run == {"configurations": 1, "repeats": REPEATS_IN_A_ROW, "stopped": "repeats"}
+    assert evaluate.calls == [("ddim-8 plain, T_a 8", 4), ("ddim-16 plain, T_a 8", 4)] + [
+        ("ddim-8 plain, T_a 8", 12), ("ddim-16 plain, T_a 8", 12), ("ddim-8 plain, T_a 8", 40),
+        ("ddim-16 plain, T_a 8", 40),
+    ]  # fmt: skip
+    first, *repeats = study.trials
+    assert first.state.name == "COMPLETE" and [r["label"] for r in trial_records(study)] == ["ddim-8 plain, T_a 8"]
+    assert all(t.state.name == "FAIL" and t.user_attrs["repeat_of"] == first.number for t in repeats)
+    study = open_study(tmp_path / "study.db", "same", settings, [])  # resume: a repeat is not a trial to run again
+    assert not study.get_trials(states=(optuna_state().WAITING,))
+
+
+def optuna_state():
+    import optuna
+
+    return optuna.trial.TrialState
 
 
 def open_study_trials(tmp_path: Path):

@@ -59,7 +59,12 @@ def tune(
         str, typer.Option(help="What to minimize per env step: wall (agent ms, this machine) or nfe (network calls).")
     ] = "wall",
     budget_minutes: Annotated[float, typer.Option(min=0.1, help="Stop starting trials after this long.")] = 60.0,
-    trials: Annotated[int, typer.Option(min=1, help="At most this many new trials in this run.")] = 200,
+    trials: Annotated[
+        int,
+        typer.Option(
+            min=1, help="At most this many new configurations in this run (repeats are not rerun or counted)."
+        ),
+    ] = 200,
     reference: Annotated[
         str, typer.Option(help="The success to keep: SOLVER-STEPS, run plain at the checkpoint's T_a.")
     ] = "ddpm-100",
@@ -98,7 +103,7 @@ def tune(
     from .final import TIE, finalists, run_final, winner_record
     from .record import write_tuning
     from .report import final_table, plot_trials, survivors_table
-    from .search import SearchSettings, best_record, open_study, run_search, trial_records
+    from .search import REPEATS_IN_A_ROW, SearchSettings, best_record, open_study, run_search, trial_records
     from .space import in_space, params_of, suggest
 
     task = get_task(env)
@@ -135,7 +140,6 @@ def tune(
         + ([f"--threads {threads}"] if threads else []) + (["--smoke"] if smoke else [])
     )  # fmt: skip
     study = open_study(out / "study.db", name, settings, known)
-    done_before = len(study.trials)
     with progress_bar() as progress:
         bar = progress.add_task(f"{env}: trials", total=trials)
 
@@ -148,10 +152,19 @@ def tune(
             return [bool(e["success"]) for e in eps], summarize(eps, point.steps, task.modes)
 
         start = time.perf_counter()
-        run_search(
+        this_run = run_search(
             study, settings, ref_point,
             lambda trial: suggest(trial, recommended, ta, k), evaluate, on_trial=lambda: progress.advance(bar),
         )  # fmt: skip
+        why = {
+            "trials": f"--trials {trials} reached",
+            "budget": f"--budget-minutes {budget_minutes:g} reached",
+            "repeats": f"the sampler proposed only configurations already judged, {REPEATS_IN_A_ROW} times in a row",
+        }[this_run["stopped"]]
+        console.print(
+            f"{env}: {this_run['configurations']} new configurations; {this_run['repeats']} proposals repeated one "
+            f"already judged (not rerun); stopped: {why}"
+        )
         seeds = list(range(seed, seed + rung_seeds[-1]))
         ref_success, ref_summary = evaluate(ref_point, seeds)
         records = trial_records(study)
@@ -189,7 +202,7 @@ def tune(
         "search_best": best_record(records),
         "final": final,
         "best": best,
-        "this_run": {"new_trials": len(study.trials) - done_before, "seconds": time.perf_counter() - start},
+        "this_run": this_run | {"seconds": time.perf_counter() - start},
     }
     write_json(out / "tune.json", summary, indent=1)
     plot_trials(out / "tune.png", env, records, ref, best, objective)
@@ -207,7 +220,7 @@ def tune(
     if write:
         record = {k: summary[k] for k in ("objective", "seeds", "rungs", "margin", "date", "machine", "command")}
         record.update(reference=ref["label"], trials=len(records), kept=sum(r["verdict"] == "kept" for r in records))
-        record["configurations"] = len({r["label"] for r in records})  # TPE proposes a good one again and again
+        record["configurations"] = len({r["label"] for r in records})  # < trials: older studies ran repeats
         record["result"] = {k: s[k] for k in ("success_rate", "nfe_per_step", "policy_ms_per_step")}
         record["final"] = [
             {k: f[k] for k in ("label", "from_trial", "folded", "search_value", "value", "ok")} for f in final

@@ -16,11 +16,18 @@ exist only when Falcon is on). What Optuna does not know, the success constraint
 incumbent, is applied here before a trial reports its compute. A trial's record (its configuration, per-rung
 summary and paired test, its verdict) is kept in the trial's user attributes, so the report is rebuilt from the
 study alone.
+
+A configuration the sampler proposes again is not run again and does not count as a new trial: it is told to Optuna
+as failed (with the trial it repeats in ``repeat_of``), so TPE, which ignores failed trials, learns nothing false
+from it. Counted as a finished trial, a repeat of the incumbent made TPE more certain of the incumbent with each one
+and propose it still more often: on PushT (2026-12-23) 105 trials held 55 configurations, the incumbent 27 times,
+and the trial cap ended a 90-minute study after about 40 minutes.
 """
 
 from __future__ import annotations
 
-import logging
+import json
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -32,6 +39,8 @@ from .paired import paired_check
 
 MEASURES = {"wall": "policy_ms_per_step", "nfe": "nfe_per_step"}
 KEPT = ("success_rate", "success_ci95", "nfe_per_step", "policy_ms_per_step", "nfe_mean", "latency_ms_p50")
+# the sampler gave nothing new this many times in a row: the space near the incumbent is exhausted
+REPEATS_IN_A_ROW = 200
 KEPT_IF_THERE = ("reuse_rate", "nfe_score_mean")  # Falcon's: the final folds a Falcon that never reused into plain
 # evaluate(point, seeds) -> (success per seed, in seed order; a summary with at least KEPT)
 Evaluate = Callable[[Point, list[int]], tuple[list[bool], dict]]
@@ -45,7 +54,8 @@ class SearchSettings:
         objective: ``wall`` (agent wall-clock per env step on this machine) or ``nfe`` (network calls per env step).
         rungs: cumulative seed counts of the rungs (``(5, 15, 50)``: 5 seeds, then 10 more, then 35 more).
         seed: the first validation seed; rung r runs seeds ``seed .. seed + rungs[r] - 1``.
-        trials: trials to run in this call (a resumed study adds them to those it has).
+        trials: new configurations to run in this call (a resumed study adds them to those it has; a repeat of a
+            configuration already judged is not run and not counted).
         timeout_s: stop starting trials after this many seconds (None: no limit).
         margin: the success a winner may lose against the reference on the final rung (0.02: 2 points).
         alpha: level of the one-sided paired test that drops a candidate as worse at any rung.
@@ -80,28 +90,7 @@ def _optuna():
 
         raise typer.BadParameter('falcon tune needs optuna: pip install ".[tune]"') from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    trials_log = logging.getLogger("optuna.study._optimize")
-    if not any(isinstance(f, _QuietInterrupt) for f in trials_log.filters):
-        trials_log.addFilter(_QuietInterrupt())
     return optuna
-
-
-class _QuietInterrupt(logging.Filter):
-    """Drops Optuna's two warnings about a trial that Ctrl-C stopped (the first carries a traceback): the CLI
-    says it in one line, and the trial, marked failed, runs again on resume. Other failures are logged as before."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.interrupted = False
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        if record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt):
-            self.interrupted = True
-            return False
-        if self.interrupted and "failed with value" in record.getMessage():
-            self.interrupted = False
-            return False
-        return True
 
 
 def open_study(path: Path, name: str, settings: SearchSettings, known: Sequence[dict]) -> Any:
@@ -128,7 +117,7 @@ def open_study(path: Path, name: str, settings: SearchSettings, known: Sequence[
     alive = (state.COMPLETE, state.PRUNED, state.WAITING, state.RUNNING)
     seen = [t.params for t in study.get_trials(deepcopy=False, states=alive)]
     for t in study.get_trials(deepcopy=False, states=(state.FAIL,)):  # Ctrl-C (or a kill) ended it: run it again
-        if t.params and t.params not in seen:
+        if t.params and t.params not in seen and "repeat_of" not in t.user_attrs:
             study.enqueue_trial(t.params, skip_if_exists=False)
             seen.append(t.params)
     return study
@@ -141,10 +130,16 @@ def run_search(
     propose: Callable[[Any], Point],
     evaluate: Evaluate,
     on_trial: Callable[[], None] | None = None,
-) -> None:
-    """Run ``settings.trials`` trials of ``study``: each proposes a configuration (``propose(trial)``), runs it rung
-    by rung beside the reference on the same seeds, and reports its compute per env step."""
+) -> dict:
+    """Run ``settings.trials`` new configurations of ``study``: each proposes one (``propose(trial)``), runs it rung
+    by rung beside the reference on the same seeds, and reports its compute per env step. Stops early at the
+    timeout, or when the sampler has proposed only configurations already judged ``REPEATS_IN_A_ROW`` times in a row.
+
+    Returns ``{"configurations": new ones run, "repeats": proposals answered by an earlier trial, "stopped": why}``.
+    A trial that raises (Ctrl-C included) is told failed and the error propagates; ``open_study`` runs it again.
+    """
     optuna = _optuna()
+    state = optuna.trial.TrialState
     seeds = list(range(settings.seed, settings.seed + settings.rungs[-1]))
     reference_runs: dict[int, list[bool]] = {}
 
@@ -153,8 +148,7 @@ def run_search(
             reference_runs[n] = evaluate(reference, seeds[:n])[0]
         return reference_runs[n]
 
-    def objective(trial: Any) -> float:
-        point = propose(trial)
+    def objective(trial: Any, point: Point) -> float:
         trial.set_user_attr("point", asdict(point))
         trial.set_user_attr("label", point.label)
         last = len(settings.rungs) - 1
@@ -178,8 +172,47 @@ def run_search(
         trial.set_user_attr("verdict", "kept")
         return compute
 
-    callbacks = [lambda study, trial: on_trial()] if on_trial else []
-    study.optimize(objective, n_trials=settings.trials, timeout=settings.timeout_s, callbacks=callbacks)
+    judged = {
+        _key(t.user_attrs["point"]): t.number
+        for t in study.get_trials(deepcopy=False, states=(state.COMPLETE, state.PRUNED))
+        if "point" in t.user_attrs
+    }
+    deadline = None if settings.timeout_s is None else time.monotonic() + settings.timeout_s
+    new = repeats = in_a_row = 0
+    stopped = "trials"
+    while new < settings.trials:
+        if deadline is not None and time.monotonic() >= deadline:
+            stopped = "budget"
+            break
+        if in_a_row >= REPEATS_IN_A_ROW:
+            stopped = "repeats"
+            break
+        trial = study.ask()
+        try:
+            point = propose(trial)
+            key = _key(asdict(point))
+            if key in judged:
+                trial.set_user_attr("repeat_of", judged[key])
+                study.tell(trial, state=state.FAIL)
+                repeats, in_a_row = repeats + 1, in_a_row + 1
+                continue
+            value = objective(trial, point)
+        except optuna.TrialPruned:
+            study.tell(trial, state=state.PRUNED)
+        except BaseException:
+            study.tell(trial, state=state.FAIL)
+            raise
+        else:
+            study.tell(trial, value)
+        judged[key] = trial.number
+        new, in_a_row = new + 1, 0
+        if on_trial:
+            on_trial()
+    return {"configurations": new, "repeats": repeats, "stopped": stopped}
+
+
+def _key(point: dict) -> str:
+    return json.dumps(point, sort_keys=True)
 
 
 def incumbent(study: Any) -> float | None:
@@ -194,7 +227,7 @@ def trial_records(study: Any) -> list[dict]:
     out = []
     for t in study.trials:
         if "point" not in t.user_attrs:
-            continue  # failed before proposing
+            continue  # failed before proposing, or a repeat
         runs = t.user_attrs.get("rungs_run", 0)
         last = t.user_attrs.get(f"rung_{runs - 1}") if runs else None
         out.append({
@@ -218,4 +251,13 @@ def best_record(records: list[dict]) -> dict | None:
     return min(kept, key=lambda r: (r["value"], -r["last_rung"]["summary"]["success_rate"], r["number"]))
 
 
-__all__ = ["MEASURES", "SearchSettings", "best_record", "incumbent", "open_study", "run_search", "trial_records"]
+__all__ = [
+    "MEASURES",
+    "REPEATS_IN_A_ROW",
+    "SearchSettings",
+    "best_record",
+    "incumbent",
+    "open_study",
+    "run_search",
+    "trial_records",
+]

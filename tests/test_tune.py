@@ -124,13 +124,19 @@ def test_a_study_resumes_after_an_interruption_without_rerunning_finished_trials
 
 
 def test_a_repeated_configuration_is_not_rerun_not_counted_and_not_taught_to_the_sampler(tmp_path):
-    def same(trial) -> Point:  # a sampler that proposes DDIM-8 and nothing else
+    samplers: list[str] = []
+
+    def same(trial) -> Point:  # a space that holds DDIM-8 and nothing else
+        samplers.append(type(trial.study.sampler).__name__)
         return Point("plain", "ddim", trial.suggest_categorical("steps", (8,)), 8)
 
     evaluate, settings = Synthetic(), SearchSettings(objective="nfe", rungs=(4, 12, 40), trials=5)
     study = open_study(tmp_path / "study.db", "same", settings, [])
     this_run = run_search(study, settings, Point("plain", "ddim", 16, 8), same, evaluate)
-    assert this_run == {"configurations": 1, "repeats": REPEATS_IN_A_ROW, "stopped": "repeats"}
+    assert this_run == {"configurations": 1, "at_random": 0, "repeats": REPEATS_IN_A_ROW, "stopped": "repeats"}
+    # TPE proposes the first two; after a repeat the next proposal is drawn at random, not asked of TPE again
+    assert samplers[:2] == ["TPESampler"] * 2 and set(samplers[2:]) == {"RandomSampler"}
+    assert type(study.sampler).__name__ == "TPESampler"  # restored
     assert evaluate.calls == [("ddim-8 plain, T_a 8", 4), ("ddim-16 plain, T_a 8", 4)] + [
         ("ddim-8 plain, T_a 8", 12), ("ddim-16 plain, T_a 8", 12), ("ddim-8 plain, T_a 8", 40),
         ("ddim-16 plain, T_a 8", 40),

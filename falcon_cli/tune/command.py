@@ -162,8 +162,8 @@ def tune(
             "repeats": f"the sampler proposed only configurations already judged, {REPEATS_IN_A_ROW} times in a row",
         }[this_run["stopped"]]
         console.print(
-            f"{env}: {this_run['configurations']} new configurations; {this_run['repeats']} proposals repeated one "
-            f"already judged (not rerun); stopped: {why}"
+            f"{env}: {this_run['configurations']} new configurations ({this_run['at_random']} drawn at random after "
+            f"a repeat); {this_run['repeats']} proposals repeated one already judged (not rerun); stopped: {why}"
         )
         seeds = list(range(seed, seed + rung_seeds[-1]))
         ref_success, ref_summary = evaluate(ref_point, seeds)

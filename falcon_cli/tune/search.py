@@ -19,9 +19,11 @@ study alone.
 
 A configuration the sampler proposes again is not run again and does not count as a new trial: it is told to Optuna
 as failed (with the trial it repeats in ``repeat_of``), so TPE, which ignores failed trials, learns nothing false
-from it. Counted as a finished trial, a repeat of the incumbent made TPE more certain of the incumbent with each one
-and propose it still more often: on PushT (2026-12-23) 105 trials held 55 configurations, the incumbent 27 times,
-and the trial cap ended a 90-minute study after about 40 minutes.
+from it, and the next proposal is drawn at random instead. Counted as a finished trial, a repeat of the incumbent
+made TPE more certain of the incumbent with each one and propose it still more often: on PushT (2026-12-23) 200
+trials held 67 configurations, the incumbent 80 times, and the trial cap ended a 90-minute study after 45 minutes.
+Resumed with repeats skipped but TPE asked again after each, that study made 214 proposals in 32 s and 1 was new:
+80 finished copies of the incumbent had made TPE all but certain of it.
 """
 
 from __future__ import annotations
@@ -135,7 +137,11 @@ def run_search(
     by rung beside the reference on the same seeds, and reports its compute per env step. Stops early at the
     timeout, or when the sampler has proposed only configurations already judged ``REPEATS_IN_A_ROW`` times in a row.
 
-    Returns ``{"configurations": new ones run, "repeats": proposals answered by an earlier trial, "stopped": why}``.
+    A proposal that repeats a configuration already judged is told failed and not run; the next proposal is then
+    drawn at random (Optuna's ``RandomSampler``) instead of asking TPE again, which would mostly repeat itself.
+
+    Returns ``{"configurations": new ones run, "at_random": of those, drawn at random after a repeat, "repeats":
+    proposals answered by an earlier trial, "stopped": "trials", "budget" or "repeats"}``.
     A trial that raises (Ctrl-C included) is told failed and the error propagates; ``open_study`` runs it again.
     """
     optuna = _optuna()
@@ -178,37 +184,46 @@ def run_search(
         if "point" in t.user_attrs
     }
     deadline = None if settings.timeout_s is None else time.monotonic() + settings.timeout_s
-    new = repeats = in_a_row = 0
+    tpe = study.sampler
+    explore = optuna.samplers.RandomSampler(seed=settings.sampler_seed + len(study.trials))
+    new = repeats = in_a_row = at_random = 0
     stopped = "trials"
-    while new < settings.trials:
-        if deadline is not None and time.monotonic() >= deadline:
-            stopped = "budget"
-            break
-        if in_a_row >= REPEATS_IN_A_ROW:
-            stopped = "repeats"
-            break
-        trial = study.ask()
-        try:
-            point = propose(trial)
-            key = _key(asdict(point))
-            if key in judged:
-                trial.set_user_attr("repeat_of", judged[key])
+    try:
+        while new < settings.trials:
+            if deadline is not None and time.monotonic() >= deadline:
+                stopped = "budget"
+                break
+            if in_a_row >= REPEATS_IN_A_ROW:
+                stopped = "repeats"
+                break
+            study.sampler = explore if in_a_row else tpe  # after a repeat, a draw at random: explore, not insist
+            trial = study.ask()
+            try:
+                point = propose(trial)
+                key = _key(asdict(point))
+                if key in judged:
+                    trial.set_user_attr("repeat_of", judged[key])
+                    study.tell(trial, state=state.FAIL)
+                    repeats, in_a_row = repeats + 1, in_a_row + 1
+                    continue
+                if study.sampler is explore:
+                    trial.set_user_attr("proposed_by", "random")
+                    at_random += 1
+                value = objective(trial, point)
+            except optuna.TrialPruned:
+                study.tell(trial, state=state.PRUNED)
+            except BaseException:
                 study.tell(trial, state=state.FAIL)
-                repeats, in_a_row = repeats + 1, in_a_row + 1
-                continue
-            value = objective(trial, point)
-        except optuna.TrialPruned:
-            study.tell(trial, state=state.PRUNED)
-        except BaseException:
-            study.tell(trial, state=state.FAIL)
-            raise
-        else:
-            study.tell(trial, value)
-        judged[key] = trial.number
-        new, in_a_row = new + 1, 0
-        if on_trial:
-            on_trial()
-    return {"configurations": new, "repeats": repeats, "stopped": stopped}
+                raise
+            else:
+                study.tell(trial, value)
+            judged[key] = trial.number
+            new, in_a_row = new + 1, 0
+            if on_trial:
+                on_trial()
+    finally:
+        study.sampler = tpe
+    return {"configurations": new, "at_random": at_random, "repeats": repeats, "stopped": stopped}
 
 
 def _key(point: dict) -> str:

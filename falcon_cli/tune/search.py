@@ -41,11 +41,11 @@ from .paired import paired_check
 
 MEASURES = {"wall": "policy_ms_per_step", "nfe": "nfe_per_step"}
 KEPT = ("success_rate", "success_ci95", "nfe_per_step", "policy_ms_per_step", "nfe_mean", "latency_ms_p50")
-# the sampler gave nothing new this many times in a row: the space near the incumbent is exhausted
-REPEATS_IN_A_ROW = 200
 KEPT_IF_THERE = ("reuse_rate", "nfe_score_mean")  # Falcon's: the final folds a Falcon that never reused into plain
 # evaluate(point, seeds) -> (success per seed, in seed order; a summary with at least KEPT)
 Evaluate = Callable[[Point, list[int]], tuple[list[bool], dict]]
+# the sampler gave nothing new this many times in a row: the space near the incumbent is exhausted
+REPEATS_IN_A_ROW = 200
 
 
 @dataclass(frozen=True)
@@ -97,9 +97,9 @@ def _optuna():
 
 def open_study(path: Path, name: str, settings: SearchSettings, known: Sequence[dict]) -> Any:
     """Create or resume the study in ``path`` (SQLite). A new study starts with the ``known`` configurations
-    (trial parameters, e.g. the reference and the hand-tuned Falcon) enqueued. A trial that Ctrl-C stopped (Optuna
-    marks it failed) or a kill left running (marked failed here) is enqueued again, once: its finished episodes are
-    in the episode log, so it continues rather than restarts."""
+    (trial parameters, e.g. the reference and the hand-tuned Falcon) enqueued. A trial that Ctrl-C stopped
+    (``run_search`` marks it failed) or a kill left running (marked failed here) is enqueued again, once: its
+    finished episodes are in the episode log, so it continues rather than restarts. A repeat is not."""
     optuna = _optuna()
     path.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():

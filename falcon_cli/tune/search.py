@@ -28,7 +28,6 @@ Resumed with repeats skipped but TPE asked again after each, that study made 214
 
 from __future__ import annotations
 
-import json
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -179,7 +178,7 @@ def run_search(
         return compute
 
     judged = {
-        _key(t.user_attrs["point"]): t.number
+        _key(Point(**t.user_attrs["point"])): t.number
         for t in study.get_trials(deepcopy=False, states=(state.COMPLETE, state.PRUNED))
         if "point" in t.user_attrs
     }
@@ -200,7 +199,7 @@ def run_search(
             trial = study.ask()
             try:
                 point = propose(trial)
-                key = _key(asdict(point))
+                key = _key(point)
                 if key in judged:
                     trial.set_user_attr("repeat_of", judged[key])
                     study.tell(trial, state=state.FAIL)
@@ -226,8 +225,9 @@ def run_search(
     return {"configurations": new, "at_random": at_random, "repeats": repeats, "stopped": stopped}
 
 
-def _key(point: dict) -> str:
-    return json.dumps(point, sort_keys=True)
+def _key(point: Point) -> str:
+    """The sampler a point runs, as the episode log identifies an arm (its label and setting name aside)."""
+    return point.run_spec("", {}).key
 
 
 def incumbent(study: Any) -> float | None:

@@ -1,6 +1,6 @@
-# Sourced by the staged training recipes (blockpush.sh, kitchen.sh, transport.sh): one `stage` per `falcon train` run, each
-# continuing the last with a fresh optimizer (`--init`). Needs F (the falcon command), ENV, DATA and THREADS set;
-# TRAIN_ARGS (an array) goes to every stage.
+# Sourced by the staged training recipes (blockpush.sh, kitchen.sh, transport.sh, tool_hang.sh): one `stage` per
+# `falcon train` run, each continuing the last with a fresh optimizer (`--init`). Needs F (the falcon command), ENV,
+# DATA and THREADS set; TRAIN_ARGS (an array) goes to every stage.
 STAGES=()  # the stages' output directories, in order (the last one is converted, join_logs joins their logs)
 # stage OUT INIT STEPS MINUTES LR [FIRST_ARGS...]: train into OUT from INIT ('' for none: FIRST_ARGS, the first
 # stage's architecture, apply; --init carries it on); skipped when OUT already holds a finished run.

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The ToolHang checkpoint, end to end: 200 scripted-expert demos (seeds from 0, failed seeds skipped), the Can-size
+# ConditionalUnet1D (64/128/256) on 53-dim observations and 7-dim actions trained in stages (each continues the
+# last with a fresh optimizer and its own cosine schedule), each stage's fp16 copy in
+# checkpoints/tool_hang/in_training until the checkpoint reaches its target (DDPM-100 plain >= 0.50 on the test
+# seeds), then in checkpoints/tool_hang.
+# Usage: bash scripts/tool_hang.sh   Steps already done are kept. Env: THREADS (training, default 2).
+# The stages stop at their --minutes budgets, so a rerun on another machine stops at other step counts. A session
+# that continues the training without the earlier stages' results/ runs the next stage by hand, with
+# --init checkpoints/tool_hang/in_training, and appends it here.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+THREADS=${THREADS:-2}
+F=.venv/bin/falcon
+DATA=data/tool_hang.zarr
+[ -d "$DATA" ] || $F collect tool_hang --episodes 200 --out "$DATA" --workers 2
+ENV=tool_hang
+TRAIN_ARGS=()
+# shellcheck source=scripts/train_stages.sh
+source scripts/train_stages.sh
+# 2026-12-23 (session 24): THREADS=2, alone
+stage results/tool_hang_ckpt "" 8000 35 3e-4
+$F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
+join_logs checkpoints/tool_hang/in_training/train_log.csv

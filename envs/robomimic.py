@@ -7,7 +7,8 @@ low-dim vector (docs/envs.md section 3): the ``object`` state, then ``robot0_eef
 (xyzw), ``robot0_gripper_qpos`` (and the robot1 triple for Transport). The object state is assembled from
 robosuite's named observables in the order of the robomimic datasets (per object: pos, quat, pose relative to
 the hand), which robosuite 1.5 no longer uses in its own ``object-state``. Reward: robosuite's sparse reward
-(1 on success); ``info["is_success"]``. Episodes are not ended on success unless ``terminate_on_success``.
+(1 on success); ``info["is_success"]``, and for Transport and ToolHang ``info["milestones"]``: the sub-goals reached
+so far (``p1`` in ``falcon eval``). Episodes are not ended on success unless ``terminate_on_success``.
 
 Seeding (docs/envs.md section 4): ``reset(seed=s)`` seeds numpy's global RNG and hands one
 ``np.random.default_rng(s)`` to robosuite's env, its placement initializer and every sub-sampler, so the
@@ -36,13 +37,16 @@ CONTROL_HZ = 20
 @dataclass(frozen=True)
 class SuiteTask:
     """One RoboMimic task as robosuite builds it: the robosuite env, its robomimic obs layout, the runner's episode
-    length, and the paper's name for it."""
+    length, whether it has two arms, and its milestones: robosuite's boolean observables for the sub-goals that
+    success needs (all at once), which ``info["milestones"]`` latches so that an episode that fails says how far it
+    got."""
 
     env_name: str
     object_keys: tuple[str, ...]
     obs_dim: int
     max_steps: int
     two_arm: bool = False
+    milestones: tuple[str, ...] = ()
 
 
 def _obj_keys(*names: str) -> tuple[str, ...]:
@@ -77,9 +81,14 @@ SUITE_TASKS: dict[str, SuiteTask] = {
         59,
         700,
         two_arm=True,
+        milestones=("trash_in_trash_bin", "payload_in_target_bin"),
     ),
     "tool_hang": SuiteTask(
-        "ToolHang", (*_obj_keys("base", "frame", "tool"), "frame_is_assembled", "tool_on_frame"), 53, 700
+        "ToolHang",
+        (*_obj_keys("base", "frame", "tool"), "frame_is_assembled", "tool_on_frame"),
+        53,
+        700,
+        milestones=("frame_is_assembled",),
     ),
 }
 ROBOT_KEYS = ("eef_pos", "eef_quat", "gripper_qpos")
@@ -182,6 +191,7 @@ class RoboMimicEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.task_spec.obs_dim,), dtype=np.float32)
         self._rng: np.random.Generator | None = None
         self._raw: dict[str, np.ndarray] = {}
+        self._reached: list[str] = []  # the milestones held since the reset
 
     @property
     def sim_env(self) -> Any:
@@ -217,7 +227,8 @@ class RoboMimicEnv(gym.Env):
         if getattr(self._env, "placement_initializer", None) is not None:
             _set_rng(self._env.placement_initializer, self._rng)
         self._raw = self._env.reset()
-        return self.flat_obs(self._raw), {"is_success": bool(self._env._check_success())}
+        self._reached = []
+        return self.flat_obs(self._raw), self._info(bool(self._env._check_success()))
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float64)
@@ -226,7 +237,17 @@ class RoboMimicEnv(gym.Env):
         self._raw, reward, _, _ = self._env.step(np.clip(action, -1.0, 1.0))
         success = bool(self._env._check_success())
         terminated = self.terminate_on_success and success
-        return self.flat_obs(self._raw), float(reward), terminated, False, {"is_success": success}
+        return self.flat_obs(self._raw), float(reward), terminated, False, self._info(success)
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        """``is_success``; for tasks with milestones also ``milestones``: those held at any step since the reset,
+        in the order first reached (a milestone undone later stays in the list)."""
+        if not self.task_spec.milestones:
+            return {"is_success": success}
+        for key in self.task_spec.milestones:
+            if key not in self._reached and bool(np.asarray(self._raw[key]).any()):
+                self._reached.append(key)
+        return {"is_success": success, "milestones": list(self._reached)}
 
     def render(self) -> np.ndarray | None:
         """The scene from ``render_camera`` (robosuite's ``agentview`` by default) as [H, W, 3] uint8, with
@@ -262,6 +283,26 @@ _EXPERTS = {
 _ENV_IDS = {"lift": "Lift", "can": "Can", "square": "Square", "transport": "Transport", "tool_hang": "ToolHang"}
 
 
+def milestone_outcome(rewards: list[float], info: dict) -> dict:
+    """``p1``: at least one of the task's milestones (sub-goals) held at some step, so that a policy that fails
+    says whether it got anywhere; ``milestones``: those reached, in order (``info["milestones"]`` at the end).
+
+    >>> milestone_outcome([0.0, 0.0], {"is_success": False, "milestones": ["frame_is_assembled"]})
+    {'p1': True, 'milestones': ['frame_is_assembled']}
+    >>> milestone_outcome([0.0], {"is_success": False, "milestones": []})["p1"]
+    False
+    """
+    reached = list(info.get("milestones", []))
+    return {"p1": bool(reached), "milestones": reached}
+
+
+def _success_rule(suite: SuiteTask) -> str:
+    rule = "robosuite's task check (reward 1); score: max reward"
+    if suite.milestones:
+        rule += f"; p1: {' or '.join(suite.milestones)} held at some step"
+    return rule
+
+
 def _task(name: str) -> TaskSpec:
     suite = SUITE_TASKS[name]
     return TaskSpec(
@@ -271,13 +312,14 @@ def _task(name: str) -> TaskSpec:
         obs_dim=suite.obs_dim,
         action_dim=14 if suite.two_arm else 7,
         max_steps=suite.max_steps,
-        success_rule="robosuite's task check (reward 1); score: max reward",
+        success_rule=_success_rule(suite),
         # the score is the max reward, which cannot change after success: ending there saves time
         env_kwargs={"terminate_on_success": True},
         paper_env_kwargs={"terminate_on_success": False},  # DP's runner: robomimic envs are never done
         register_kwargs={"task": name},
         expert=_EXPERTS.get(name),
         expert_args=(name,),
+        outcome=milestone_outcome if suite.milestones else None,
         expert_name=f"{_ENV_IDS[name]}Expert ({'two-arm, ' if suite.two_arm else ''}phase-based, privileged state)",
         dp_tasks=(f"{name}_lowdim",),
         paper={s: {"steps": _PAPER_STEPS[s], "speedup": v} for s, v in _PAPER[name].items()},

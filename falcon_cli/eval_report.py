@@ -21,7 +21,11 @@ def show(
     """Print one column per arm (plain and Falcon side by side), one row per measure (modes where the env has them)."""
     task = get_task(env)
     horizon = f"{protocol} protocol" + (f", {task.max_steps} steps" if protocol == "paper" else "")
-    table = Table(title=f"falcon eval {env} ({ckpt}), {rows[0][1]['episodes']} episodes, {horizon}")
+    progress = progress_keys(rows[0][1])
+    table = Table(
+        title=f"falcon eval {env} ({ckpt}), {rows[0][1]['episodes']} episodes, {horizon}",
+        caption=task.success_rule if progress else None,  # what p1 (, p2, ...) mean for this task
+    )
     table.add_column("measure")
     for spec, _ in rows:
         table.add_column(spec.label, justify="right")
@@ -49,7 +53,7 @@ def show(
         ("Falcon buffer memory", lambda sp, s: f"{s['buffer_kb_max']:.1f} KB"),
         ("peak RSS", lambda sp, s: f"{s['peak_rss_mb']:.0f} MB"),
     ]
-    for i, key in enumerate(k for k in progress_keys(rows[0][1]) if k != task.success_name):
+    for i, key in enumerate(k for k in progress if k != task.success_name):
         measures.insert(1 + i, (key, lambda sp, s, key=key: f"{s[key]:.0%}"))  # p1 (, p2, p3) before success
     if task.modes:
         for i, label in enumerate(task.modes):

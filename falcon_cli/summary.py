@@ -21,8 +21,8 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def progress_keys(episode: dict) -> list[str]:
-    """The paper's partial-success rates an env's episodes carry: ``p1``, ``p2`` (BlockPush), ``p1``-``p4``
-    (Kitchen), in order.
+    """The partial-success rates an env's episodes carry, in order: the paper's ``p1``, ``p2`` (BlockPush) and
+    ``p1``-``p4`` (Kitchen); ours, ``p1`` (Transport, ToolHang: a milestone reached).
 
     >>> progress_keys({"p2": True, "p1": True, "seed": 0, "steps": 9})
     ['p1', 'p2']

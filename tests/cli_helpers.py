@@ -23,6 +23,8 @@ def collect_train_eval(tmp_path, env: str, obs_dim: int, action_dim: int, max_st
 
     from checkpoints import load_policy
     from falcon_cli.dataset import read_episodes
+    from falcon_cli.registry import get_task
+    from falcon_cli.summary import progress_keys
 
     data = tmp_path / f"{env}.zarr"
     result = run_ok(["collect", env, "--episodes", "1", "--out", str(data), "--workers", "1"])
@@ -37,7 +39,10 @@ def collect_train_eval(tmp_path, env: str, obs_dim: int, action_dim: int, max_st
     assert policy.config["env"] == env and (policy.obs_dim, policy.action_dim) == (obs_dim, action_dim)
     out = tmp_path / "eval.json"
     args = ["eval", env, "--ckpt", str(ckpt), "--episodes", "1", "--solver", "ddim", "--steps", "2"]
-    run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)])
+    report = run_ok([*args, "--workers", "1", "--threads", "1", "--json", str(out)]).output
     (episode,) = json.loads(out.read_text())["runs"][0]["episodes"]
     assert episode["steps"] == max_steps and not episode["success"]  # a 20-step policy does nothing useful
+    if progress_keys(episode):  # the report has their rows and says what they mean (the caption, however wrapped)
+        assert all(key in report for key in progress_keys(episode))
+        assert "".join(get_task(env).success_rule.split()) in "".join(report.split())
     return arrays

@@ -14,7 +14,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs  # noqa: F401
-from envs.robomimic import TASKS, RoboMimicEnv
+from envs.robomimic import SUITE_TASKS, TASKS, RoboMimicEnv
 from envs.robomimic_expert import EXPERTS, LiftExpert, _expm, _rotvec, down_rotation, expert_episode, nearest_yaw
 
 if importlib.util.find_spec("robosuite") is None:  # find_spec does not import it (nor do the envs modules)
@@ -112,6 +112,22 @@ def test_bad_task_and_action_are_rejected():
             env.step(np.zeros(6))
         with pytest.raises(ValueError, match="7 finite"):
             env.step(np.array([np.nan, 0, 0, 0, 0, 0, 0]))
+    finally:
+        env.close()
+
+
+def test_only_tasks_with_sub_goals_report_milestones():
+    assert {n: t.milestones for n, t in SUITE_TASKS.items() if t.milestones} == {
+        "transport": ("trash_in_trash_bin", "payload_in_target_bin"),
+        "tool_hang": ("frame_is_assembled",),
+    }
+    for name in ("lift", "can", "square"):
+        assert TASKS[name].outcome is None and "p1" not in TASKS[name].success_rule
+    assert "p1: frame_is_assembled held" in TASKS["tool_hang"].success_rule
+    env = RoboMimicEnv("lift")
+    try:
+        assert env.reset(seed=0)[1] == {"is_success": False}
+        assert env.step(np.zeros(7))[4] == {"is_success": False}
     finally:
         env.close()
 

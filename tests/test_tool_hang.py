@@ -22,15 +22,20 @@ from envs.tool_hang_expert import ToolHangExpert, expert_episode  # noqa: E402
 def test_the_expert_stands_the_frame_in_the_tube_before_it_picks_the_tool():
     env = RoboMimicEnv("tool_hang")
     try:
-        env.reset(seed=3)
+        _, info = env.reset(seed=3)
+        assert info["milestones"] == []
         expert = ToolHangExpert(env)
         sim_env = env.sim_env
         for _ in range(400):
-            env.step(expert.act())
+            _, _, _, _, info = env.step(expert.act())
             if expert.phase == "t_approach":
                 break
         assert expert.phase == "t_approach"  # the frame is let go and the hand is up, clear of it
         assert sim_env._check_frame_assembled() and not sim_env._check_tool_on_frame()
+        assert info == {"is_success": False, "milestones": ["frame_is_assembled"]}  # p1 in falcon eval
+        assert TASKS["tool_hang"].outcome([0.0], info) == {"p1": True, "milestones": ["frame_is_assembled"]}
+        env.raw_obs["frame_is_assembled"] = np.array([False])  # as if knocked over later: it stays reached
+        assert env._info(False)["milestones"] == ["frame_is_assembled"]
         tip = expert.site("frame_tip_site")
         assert np.linalg.norm(tip[:2] - expert.tube) < 0.003 and tip[2] < expert.base_top + 0.015
     finally:

@@ -22,5 +22,7 @@ source scripts/train_stages.sh
 stage results/tool_hang_ckpt "" 8000 35 3e-4
 # 2026-12-23 (session 25): THREADS=2, alone
 stage results/tool_hang_ckpt2 results/tool_hang_ckpt 12000 100 3e-4
+# 2026-12-23 (session 26): THREADS=2, alone; steps sized so that the cosine ends within the budget
+stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
 join_logs checkpoints/tool_hang/in_training/train_log.csv

@@ -191,7 +191,8 @@ class RoboMimicEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.task_spec.obs_dim,), dtype=np.float32)
         self._rng: np.random.Generator | None = None
         self._raw: dict[str, np.ndarray] = {}
-        self._reached: list[str] = []  # the milestones held since the reset
+        self._reached: dict[str, int] = {}  # the milestones held since the reset: the env step each first held
+        self._t = 0  # env steps since the reset
 
     @property
     def sim_env(self) -> Any:
@@ -227,7 +228,7 @@ class RoboMimicEnv(gym.Env):
         if getattr(self._env, "placement_initializer", None) is not None:
             _set_rng(self._env.placement_initializer, self._rng)
         self._raw = self._env.reset()
-        self._reached = []
+        self._reached, self._t = {}, 0
         return self.flat_obs(self._raw), self._info(bool(self._env._check_success()))
 
     def step(self, action):
@@ -235,19 +236,22 @@ class RoboMimicEnv(gym.Env):
         if action.shape != self.action_space.shape or not np.isfinite(action).all():
             raise ValueError(f"{self.task}: action must be {self.action_space.shape[0]} finite numbers, got {action!r}")
         self._raw, reward, _, _ = self._env.step(np.clip(action, -1.0, 1.0))
+        self._t += 1
         success = bool(self._env._check_success())
         terminated = self.terminate_on_success and success
         return self.flat_obs(self._raw), float(reward), terminated, False, self._info(success)
 
     def _info(self, success: bool) -> dict[str, Any]:
         """``is_success``; for tasks with milestones also ``milestones``: those held at any step since the reset,
-        in the order first reached (a milestone undone later stays in the list)."""
+        in the order first reached (a milestone undone later stays in the list), and ``milestone_steps``: the env
+        step each was first held at (0 = the reset), so that a failed episode says when it got there as well: a
+        sub-goal reached late leaves the next phase little of the horizon."""
         if not self.task_spec.milestones:
             return {"is_success": success}
         for key in self.task_spec.milestones:
             if key not in self._reached and bool(np.asarray(self._raw[key]).any()):
-                self._reached.append(key)
-        return {"is_success": success, "milestones": list(self._reached)}
+                self._reached[key] = self._t
+        return {"is_success": success, "milestones": list(self._reached), "milestone_steps": dict(self._reached)}
 
     def render(self) -> np.ndarray | None:
         """The scene from ``render_camera`` (robosuite's ``agentview`` by default) as [H, W, 3] uint8, with
@@ -285,15 +289,18 @@ _ENV_IDS = {"lift": "Lift", "can": "Can", "square": "Square", "transport": "Tran
 
 def milestone_outcome(rewards: list[float], info: dict) -> dict:
     """``p1``: at least one of the task's milestones (sub-goals) held at some step, so that a policy that fails
-    says whether it got anywhere; ``milestones``: those reached, in order (``info["milestones"]`` at the end).
+    says whether it got anywhere; ``milestones``: those reached, in order (``info["milestones"]`` at the end);
+    ``milestone_steps``: the env step each was first held at.
 
-    >>> milestone_outcome([0.0, 0.0], {"is_success": False, "milestones": ["frame_is_assembled"]})
-    {'p1': True, 'milestones': ['frame_is_assembled']}
-    >>> milestone_outcome([0.0], {"is_success": False, "milestones": []})["p1"]
+    >>> info = {"is_success": False, "milestones": ["frame_is_assembled"]}
+    >>> info["milestone_steps"] = {"frame_is_assembled": 250}
+    >>> milestone_outcome([0.0, 0.0], info)
+    {'p1': True, 'milestones': ['frame_is_assembled'], 'milestone_steps': {'frame_is_assembled': 250}}
+    >>> milestone_outcome([0.0], {"is_success": False, "milestones": [], "milestone_steps": {}})["p1"]
     False
     """
     reached = list(info.get("milestones", []))
-    return {"p1": bool(reached), "milestones": reached}
+    return {"p1": bool(reached), "milestones": reached, "milestone_steps": dict(info.get("milestone_steps", {}))}
 
 
 def _success_rule(suite: SuiteTask) -> str:

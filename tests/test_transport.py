@@ -37,6 +37,8 @@ def test_the_expert_sets_the_lid_aside_and_bins_the_trash_first():
         assert lid[0] < start_bin[0] - 0.3 and lid[2] < start_bin[2] - 0.1  # off the bin, down on the table
         assert transport.trash_in_trash_bin and not transport.payload_in_target_bin
         assert reached[0] == [] and reached[-1] == ["trash_in_trash_bin"]  # info latches the milestones (p1)
+        first = 1 + next(t for t, r in enumerate(reached) if r)  # env steps since the reset when first held
+        assert info["milestone_steps"] == {"trash_in_trash_bin": first}
         assert expert.phases[0].startswith("h_") and expert.phases[1] == "wait"  # robot0 on to the hammer
         actions = np.asarray(actions)
         assert actions.shape == (180, 14) and np.abs(actions).max() <= 1.0

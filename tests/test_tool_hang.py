@@ -36,16 +36,16 @@ def test_the_expert_stands_the_frame_in_the_tube_before_it_picks_the_tool():
         assert expert.phase == "t_approach"  # the frame is let go and the hand is up, clear of it
         assert sim_env._check_frame_assembled() and not sim_env._check_tool_on_frame()
         steps = {"frame_is_assembled": first}
-        assert 0 < first < t
+        assert first is not None and 0 < first < t
         assert info == {"is_success": False, "milestones": ["frame_is_assembled"], "milestone_steps": steps}
         outcome = TASKS["tool_hang"].outcome([0.0], info)  # p1 in falcon eval, and when
         assert outcome == {"p1": True, "milestones": ["frame_is_assembled"], "milestone_steps": steps}
+        tip = expert.site("frame_tip_site")
+        assert np.linalg.norm(tip[:2] - expert.tube) < 0.003 and tip[2] < expert.base_top + 0.015
         env.step(expert.act())
         env.raw_obs["frame_is_assembled"] = np.array([False])  # as if knocked over later: it stays reached
         assert env._info(False)["milestones"] == ["frame_is_assembled"]
         assert env._info(False)["milestone_steps"] == steps  # the first step it held, not a later one
-        tip = expert.site("frame_tip_site")
-        assert np.linalg.norm(tip[:2] - expert.tube) < 0.003 and tip[2] < expert.base_top + 0.015
         _, info = env.reset(seed=3)
         assert info["milestones"] == [] and info["milestone_steps"] == {}  # a reset starts the latch again
     finally:

@@ -192,7 +192,6 @@ class RoboMimicEnv(gym.Env):
         self._rng: np.random.Generator | None = None
         self._raw: dict[str, np.ndarray] = {}
         self._reached: dict[str, int] = {}  # the milestones held since the reset: the env step each first held
-        self._t = 0  # env steps since the reset
 
     @property
     def sim_env(self) -> Any:
@@ -228,7 +227,7 @@ class RoboMimicEnv(gym.Env):
         if getattr(self._env, "placement_initializer", None) is not None:
             _set_rng(self._env.placement_initializer, self._rng)
         self._raw = self._env.reset()
-        self._reached, self._t = {}, 0
+        self._reached = {}
         return self.flat_obs(self._raw), self._info(bool(self._env._check_success()))
 
     def step(self, action):
@@ -236,7 +235,6 @@ class RoboMimicEnv(gym.Env):
         if action.shape != self.action_space.shape or not np.isfinite(action).all():
             raise ValueError(f"{self.task}: action must be {self.action_space.shape[0]} finite numbers, got {action!r}")
         self._raw, reward, _, _ = self._env.step(np.clip(action, -1.0, 1.0))
-        self._t += 1
         success = bool(self._env._check_success())
         terminated = self.terminate_on_success and success
         return self.flat_obs(self._raw), float(reward), terminated, False, self._info(success)
@@ -250,7 +248,7 @@ class RoboMimicEnv(gym.Env):
             return {"is_success": success}
         for key in self.task_spec.milestones:
             if key not in self._reached and bool(np.asarray(self._raw[key]).any()):
-                self._reached[key] = self._t
+                self._reached[key] = int(self._env.timestep)  # robosuite's count of steps since the reset
         return {"is_success": success, "milestones": list(self._reached), "milestone_steps": dict(self._reached)}
 
     def render(self) -> np.ndarray | None:

@@ -24,5 +24,8 @@ stage results/tool_hang_ckpt "" 8000 35 3e-4
 stage results/tool_hang_ckpt2 results/tool_hang_ckpt 12000 100 3e-4
 # 2026-12-23 (session 26): THREADS=2, alone; steps sized so that the cosine ends within the budget
 stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
+# 2026-12-23 (session 27), tried and not kept: `stage results/tool_hang_ckpt4 results/tool_hang_ckpt3 7500 80 2e-4`
+# (7,287 steps, loss 0.0020) scored 8/30 DDPM-100 plain on validation seeds 200000-200029, stage 3 15/30 on the
+# same seeds, so the chain ends at stage 3.
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
 join_logs checkpoints/tool_hang/in_training/train_log.csv

@@ -26,6 +26,11 @@ stage results/tool_hang_ckpt2 results/tool_hang_ckpt 12000 100 3e-4
 stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
 # 2026-12-23 (session 27), tried and not kept: `stage results/tool_hang_ckpt4 results/tool_hang_ckpt3 7500 80 2e-4`
 # (7,287 steps, loss 0.0020) scored 8/30 DDPM-100 plain on validation seeds 200000-200029, stage 3 15/30 on the
-# same seeds, so the chain ends at stage 3.
+# same seeds, so stage 4 is not in the chain.
+# 2026-12-24 (session 28), tried and not kept: 400 demos (`cp -r data/tool_hang.zarr data/tool_hang_400.zarr`, then
+# `$F collect tool_hang --episodes 200 --out data/tool_hang_400.zarr --workers 2`, which appends 200 demos from the
+# seed after the last one there), then `stage results/tool_hang_ckpt5 results/tool_hang_ckpt3 7300 80 1e-4` with
+# DATA=data/tool_hang_400.zarr (all 7,300 steps in 78 min, loss 0.0019): 8/30 DDPM-100 plain on validation seeds
+# 200000-200029, stage 3 15/30, so stage 5 is not in the chain either.
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
 join_logs checkpoints/tool_hang/in_training/train_log.csv

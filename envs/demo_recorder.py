@@ -8,6 +8,38 @@ import gymnasium as gym
 import numpy as np
 
 
+class Perturbed(gym.ActionWrapper):
+    """DART-style perturbation (Laskey et al. 2017): on a random ``prob`` of the steps a Gaussian of std ``std``
+    (action units) is added to the action the env executes, clipped to [-1, 1]; the demo records the expert's clean
+    one. An expert that reads the state every step then corrects, so the demos show recoveries from the states a
+    policy's own errors lead to (covariate shift), not only the expert's one path.
+
+    Args:
+        env: the env whose executed actions are perturbed (actions in [-1, 1]).
+        std: the noise's standard deviation, in action units.
+        prob: the fraction of steps perturbed (each step drawn independently).
+        seed: seeds the wrapper's own random stream, so the env's own stream stays as in the clean episode.
+
+    Example::
+
+        >>> env = Perturbed(gym.make("MountainCarContinuous-v0"), std=0.5, prob=1.0, seed=0)
+        >>> env.action(np.zeros(1)).round(3)
+        array([0.374], dtype=float32)
+    """
+
+    def __init__(self, env: gym.Env, std: float, prob: float, seed: int) -> None:
+        super().__init__(env)
+        if std < 0 or not 0 <= prob <= 1:
+            raise ValueError(f"Perturbed needs std >= 0 and 0 <= prob <= 1, got std={std!r}, prob={prob!r}")
+        self.std, self.prob = std, prob
+        self.rng = np.random.default_rng([seed, 7])
+
+    def action(self, action: np.ndarray) -> np.ndarray:
+        if self.rng.random() < self.prob:
+            action = np.clip(action + self.rng.normal(0.0, self.std, np.shape(action)), -1.0, 1.0)
+        return np.asarray(action, dtype=np.float32)
+
+
 def record_demo(
     env: gym.Env, obs: np.ndarray, act: Callable[[], np.ndarray], seed: int, max_steps: int, extra_steps: int
 ) -> dict:

@@ -19,10 +19,9 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
-from .demo_recorder import record_demo
+from .demo_recorder import Perturbed, record_demo
 from .kitchen import ACTION_RAD_PER_S, CONTROL_HZ, MAX_STEPS, KitchenEnv
 
 STEP_RAD = ACTION_RAD_PER_S / CONTROL_HZ  # the joint travel an action of 1 asks for in one step (0.16 rad)
@@ -348,28 +347,13 @@ class KitchenExpert:
         return next(self._actions).astype(np.float32)
 
 
-class _Perturbed(gym.ActionWrapper):
-    """DART-style perturbation (Laskey et al. 2017): on a random ``prob`` of the steps a Gaussian of std ``std``
-    (action units) is added to the action the env executes; the demo records the expert's clean one."""
-
-    def __init__(self, env: gym.Env, std: float, prob: float, seed: int) -> None:
-        super().__init__(env)
-        self.std, self.prob = std, prob
-        self.rng = np.random.default_rng([seed, 7])  # its own stream: the env's stays as in the clean episode
-
-    def action(self, action: np.ndarray) -> np.ndarray:
-        if self.rng.random() < self.prob:
-            action = np.clip(action + self.rng.normal(0.0, self.std, action.shape), -1.0, 1.0)
-        return np.asarray(action, dtype=np.float32)
-
-
 def expert_episode(
     seed: int, max_steps: int | None = None, extra_steps: int = 10, noise: float = 0.0, noise_prob: float = 0.3
 ) -> dict:
     """One expert episode of the four kitchen-mixed tasks from ``reset(seed)``; its records.
 
     The episode ends ``extra_steps`` after all four tasks are done (short demos) or at ``max_steps`` (default: the
-    task's 280). With ``noise`` > 0 the executed action is perturbed on ``noise_prob`` of the steps (``_Perturbed``);
+    task's 280). With ``noise`` > 0 the executed action is perturbed on ``noise_prob`` of the steps (``Perturbed``);
     the expert, which reads the state every step, corrects, and the demo shows the correction. Records, one row per
     env step with the observation before the action: ``obs`` [T, 60] and ``action`` [T, 9] (float32, the expert's);
     outcome: ``success`` (all four), ``completed`` and ``tasks`` (in the order done), ``max_reward``,
@@ -377,7 +361,7 @@ def expert_episode(
     """
     max_steps = MAX_STEPS if max_steps is None else max_steps
     kitchen = KitchenEnv(terminate_on_success=False, max_steps=max_steps)  # step on after success
-    env = _Perturbed(kitchen, noise, noise_prob, seed) if noise > 0 else kitchen
+    env = Perturbed(kitchen, noise, noise_prob, seed) if noise > 0 else kitchen
     try:
         obs, _ = env.reset(seed=seed)
         expert = KitchenExpert(kitchen)

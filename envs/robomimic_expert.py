@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .demo_recorder import record_demo
+from .demo_recorder import Perturbed, record_demo
 from .robomimic import RoboMimicEnv
 
 POS_SCALE, ROT_SCALE = 0.05, 0.5  # metres / radians per unit action (robosuite's default OSC_POSE)
@@ -421,13 +421,21 @@ def expert_episode(task: str, seed: int, max_steps: int | None = None, extra_ste
 
 
 def run_expert(
-    task: str, expert: Callable[[RoboMimicEnv], Any], seed: int, max_steps: int | None, extra_steps: int
+    task: str,
+    expert: Callable[[RoboMimicEnv], Any],
+    seed: int,
+    max_steps: int | None,
+    extra_steps: int,
+    noise: float = 0.0,
+    noise_prob: float = 0.3,
 ) -> dict:
-    """One episode of ``expert`` (built on the env after its reset; its ``act`` gives each action) on ``task``."""
+    """One episode of ``expert`` (built on the env after its reset; its ``act`` gives each action) on ``task``;
+    with ``noise`` > 0 the executed actions are perturbed (``Perturbed``) and the expert's clean ones recorded."""
     env = RoboMimicEnv(task)
     max_steps = env.max_steps if max_steps is None else max_steps
+    stepped = Perturbed(env, noise, noise_prob, seed) if noise > 0 else env
     try:
-        obs, _ = env.reset(seed=seed)
-        return record_demo(env, obs, expert(env).act, seed, max_steps, extra_steps)
+        obs, _ = stepped.reset(seed=seed)
+        return record_demo(stepped, obs, expert(env).act, seed, max_steps, extra_steps)
     finally:
         env.close()

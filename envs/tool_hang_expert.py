@@ -265,9 +265,18 @@ class ToolHangExpert(_WristHand):
         return self.command(hand_pos, hand_rot, CLOSE, speed=None if fast else self.SLOW)
 
 
-def expert_episode(task: str, seed: int, max_steps: int | None = None, extra_steps: int = 10) -> dict:
+def expert_episode(
+    task: str,
+    seed: int,
+    max_steps: int | None = None,
+    extra_steps: int = 10,
+    noise: float = 0.0,
+    noise_prob: float = 0.3,
+) -> dict:
     """One ToolHang episode of the scripted expert from reset seed ``seed`` (records as
-    ``envs.robomimic_expert.expert_episode``)."""
+    ``envs.robomimic_expert.expert_episode``). With ``noise`` > 0 the executed action is perturbed on ``noise_prob``
+    of the steps (DART, ``envs.demo_recorder.Perturbed``): the expert, which reads the state every step, corrects,
+    so the demos show recoveries near the hook, where a policy's millimetre errors jam the ring on the post."""
     if task != "tool_hang":
         raise ValueError(f"the ToolHang expert plays tool_hang, not {task!r}")
-    return run_expert(task, ToolHangExpert, seed, max_steps, extra_steps)
+    return run_expert(task, ToolHangExpert, seed, max_steps, extra_steps, noise, noise_prob)

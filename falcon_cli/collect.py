@@ -28,9 +28,9 @@ def collect(
     keep_failed: bool = typer.Option(False, help="Also keep episodes the expert failed."),
     noise: float = typer.Option(
         0.0,
-        help="DART-style perturbation (blockpush, kitchen): std added to the executed action on --noise-prob of the "
-        "steps (blockpush: metres; kitchen: action units); the recorded action stays the expert's, so demos show "
-        "recoveries from off-nominal states.",
+        help="DART-style perturbation (blockpush, kitchen, tool_hang): std added to the executed action on "
+        "--noise-prob of the steps (blockpush: metres; kitchen, tool_hang: action units); the recorded action stays "
+        "the expert's, so demos show recoveries from off-nominal states.",
     ),
     noise_prob: float = typer.Option(0.3, help="Fraction of steps perturbed when --noise > 0."),
 ) -> None:
@@ -40,7 +40,9 @@ def collect(
     episode_fn = task.expert_episode
     if noise > 0:
         if "noise" not in inspect.signature(episode_fn).parameters:
-            raise typer.BadParameter(f"--noise is not supported by the {env} expert (blockpush's, kitchen's take it)")
+            raise typer.BadParameter(
+                f"--noise is not supported by the {env} expert (blockpush's, kitchen's and tool_hang's take it)"
+            )
         episode_fn = partial(episode_fn, noise=noise, noise_prob=noise_prob)
     out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []
@@ -68,7 +70,7 @@ def collect(
             f"expert success {successes}/{len(results)} ({successes / len(results):.0%}), mean steps "
             f"{np.mean([r['steps'] for r in results]):.0f}"
         )
-        if successes == 0 and not keep_failed:
+        if not kept:  # nothing at all so far (a small top-up batch may fail by chance: keep going)
             raise typer.Exit(code=1)
     kept = kept[:episodes]
     new_attrs = {"env": env, "expert": task.expert_name, "seeds": attrs_seeds + [r["seed"] for r in kept]}

@@ -152,3 +152,29 @@ def test_collect_noise_is_recorded_and_refused_where_unsupported(tmp_path):
         app, ["collect", "pusht", "--episodes", "1", "--out", str(tmp_path / "p.zarr"), "--noise", "1"]
     )
     assert result.exit_code != 0 and "not supported" in result.output
+
+
+def test_collect_keeps_its_demos_when_a_top_up_batch_fails_and_stops_when_nothing_succeeds(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    import falcon_cli.collect as collect
+    from falcon_cli.dataset import read_episodes
+    from falcon_cli.main import app
+
+    outcomes = iter([[True, False, True], [False], [True], [False, False]])  # each batch: the seeds' successes
+
+    def fake_expert(episode_fn, seeds, workers, label):
+        ok = next(outcomes)
+        assert len(ok) == len(seeds)
+        ep = {"obs": np.zeros((4, 16), np.float32), "action": np.zeros((4, 2), np.float32), "steps": 4}
+        return [{**ep, "seed": s, "success": good} for s, good in zip(seeds, ok, strict=True)]
+
+    monkeypatch.setattr(collect, "run_expert", fake_expert)
+    out = tmp_path / "bp.zarr"
+    result = CliRunner().invoke(app, ["collect", "blockpush", "--episodes", "3", "--out", str(out), "--seed", "10"])
+    assert result.exit_code == 0, result.output
+    assert "expert success 0/1" in result.output  # the top-up batch that failed did not end the run
+    _, _, attrs = read_episodes(out, ("obs",))
+    assert attrs["seeds"] == [10, 12, 14]
+    result = CliRunner().invoke(app, ["collect", "blockpush", "--episodes", "2", "--out", str(tmp_path / "b.zarr")])
+    assert result.exit_code == 1 and not (tmp_path / "b.zarr").exists()  # nothing succeeded: stop, write nothing

@@ -72,3 +72,23 @@ def test_the_expert_is_registered_and_refuses_other_tasks():
 
 def test_collect_train_eval(tmp_path):
     collect_train_eval(tmp_path, "tool_hang", 53, 7, max_steps=700)
+
+
+def test_the_tool_phase_probe_reads_the_tool_on_the_table_at_reset():
+    import importlib.util as iu
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "scripts" / "tool_hang_phases.py"
+    spec = iu.spec_from_file_location("tool_hang_phases", path)
+    probe = iu.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    env = RoboMimicEnv("tool_hang")
+    try:
+        env.reset(seed=3)
+        for _ in range(30):  # the tool settles on the table
+            env.step(np.zeros(7))
+        state = probe.tool_state(env.sim_env)
+        assert abs(state["tool_z"] - 0.815) < 0.005 and not state["held"] and not state["on_frame"]
+        assert state["ring_dist_mm"] > 100 and state["grip_tool_mm"] > 100  # far from the bar and the hand
+    finally:
+        env.close()

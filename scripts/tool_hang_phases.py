@@ -1,14 +1,15 @@
 """Where a ToolHang policy's episodes go wrong in the tool phase: every 25 env steps, the tool's height, whether
 the gripper touches it, and the ring (``tool_hole1_center``) against the frame's bar, read from the simulator.
 
-Usage: python scripts/tool_hang_phases.py [--ckpt DIR] [--solver ddpm --steps 100] SEED [SEED ...]
+Usage: python scripts/tool_hang_phases.py [--ckpt DIR] [--solver ddpm --steps 100] [--expert] SEED [SEED ...]
 
 One JSON line per seed: ``success`` and ``rows`` of ``[env_step, state]``, the state being ``tool_z`` (m; 0.815 on
 the table), ``held`` (a gripper geom touches the tool), ``grip_tool_mm`` (grip site to the tool's grip centre),
 ``ring_dist_mm`` (the ring centre's distance from the bar's line; success needs < 6.75), ``proj_mm`` (along the bar
 from its free end, inward positive; success needs 4.6-91) and ``on_frame`` (robosuite's own check). The episode is
 the one ``falcon eval --no-falcon`` runs for the seed (same solver, seed and T_a: the runs are seeded), so a failure
-in an eval log can be looked at here.
+in an eval log can be looked at here. ``--expert`` runs the scripted expert from the same resets instead, to compare
+the two (the expert's episodes end at success).
 """
 
 from __future__ import annotations
@@ -47,16 +48,24 @@ def tool_state(sim_env) -> dict:
 
 
 def episode(policy, solver: str, steps: int, seed: int, every: int = 25) -> dict:
-    """One seeded episode of ``policy`` (plain ``solver``-``steps``), the tool state every ``every`` env steps."""
+    """One seeded episode of ``policy`` (plain ``solver``-``steps``; None: the scripted expert), the tool state every
+    ``every`` env steps."""
     task = get_task("tool_hang")
-    agent = FalconActionChunkWrapper(policy, solver, steps, falcon=None, seed=seed)
     env = task.make_env("success")
     try:
         obs, info = env.reset(seed=seed)
-        agent.reset(seed=seed)
+        if policy is None:
+            from envs.tool_hang_expert import ToolHangExpert
+
+            expert = ToolHangExpert(env.unwrapped)
+            act = lambda _obs: expert.act()  # noqa: E731
+        else:
+            agent = FalconActionChunkWrapper(policy, solver, steps, falcon=None, seed=seed)
+            agent.reset(seed=seed)
+            act = agent.act
         rows = []
         for t in range(task.max_steps):
-            obs, _, terminated, truncated, info = env.step(agent.act(obs))
+            obs, _, terminated, truncated, info = env.step(act(obs))
             if (t + 1) % every == 0 or terminated or truncated:
                 rows.append((t + 1, tool_state(env.unwrapped.sim_env)))
             if terminated or truncated:
@@ -73,9 +82,10 @@ def main() -> None:
     parser.add_argument("--solver", default="ddpm")
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--expert", action="store_true", help="run the scripted expert instead of --ckpt")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    policy = load_policy(args.ckpt)
+    policy = None if args.expert else load_policy(args.ckpt)
     for seed in args.seeds:
         print(json.dumps(episode(policy, args.solver, args.steps, seed)), flush=True)
 

@@ -276,7 +276,8 @@ def expert_episode(
     """One ToolHang episode of the scripted expert from reset seed ``seed`` (records as
     ``envs.robomimic_expert.expert_episode``). With ``noise`` > 0 the executed action is perturbed on ``noise_prob``
     of the steps (DART, ``envs.demo_recorder.Perturbed``): the expert, which reads the state every step, corrects,
-    so the demos show recoveries near the hook, where a policy's millimetre errors jam the ring on the post."""
+    so the demos show recoveries from the off-nominal states a policy's own misses lead to (at the grasp, near the
+    hook), not only the expert's one path."""
     if task != "tool_hang":
         raise ValueError(f"the ToolHang expert plays tool_hang, not {task!r}")
     return run_expert(task, ToolHangExpert, seed, max_steps, extra_steps, noise, noise_prob)

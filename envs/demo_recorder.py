@@ -19,23 +19,30 @@ class Perturbed(gym.ActionWrapper):
         std: the noise's standard deviation, in action units.
         prob: the fraction of steps perturbed (each step drawn independently).
         seed: seeds the wrapper's own random stream, so the env's own stream stays as in the clean episode.
+        active: called each step; the step may be perturbed only when it returns True (to perturb one phase of
+            an expert's task, say; settable after construction, when the expert exists). None: every step may be.
 
     Example::
 
         >>> env = Perturbed(gym.make("MountainCarContinuous-v0"), std=0.5, prob=1.0, seed=0)
         >>> env.action(np.zeros(1)).round(3)
         array([0.374], dtype=float32)
+        >>> env.active = lambda: False
+        >>> env.action(np.zeros(1))
+        array([0.], dtype=float32)
     """
 
-    def __init__(self, env: gym.Env, std: float, prob: float, seed: int) -> None:
+    def __init__(
+        self, env: gym.Env, std: float, prob: float, seed: int, active: Callable[[], bool] | None = None
+    ) -> None:
         super().__init__(env)
         if std < 0 or not 0 <= prob <= 1:
             raise ValueError(f"Perturbed needs std >= 0 and 0 <= prob <= 1, got std={std!r}, prob={prob!r}")
-        self.std, self.prob = std, prob
+        self.std, self.prob, self.active = std, prob, active
         self.rng = np.random.default_rng([seed, 7])
 
     def action(self, action: np.ndarray) -> np.ndarray:
-        if self.rng.random() < self.prob:
+        if self.rng.random() < self.prob and (self.active is None or self.active()):
             action = np.clip(action + self.rng.normal(0.0, self.std, np.shape(action)), -1.0, 1.0)
         return np.asarray(action, dtype=np.float32)
 

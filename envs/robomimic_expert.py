@@ -428,14 +428,19 @@ def run_expert(
     extra_steps: int,
     noise: float = 0.0,
     noise_prob: float = 0.3,
+    noise_when: Callable[[Any], bool] | None = None,
 ) -> dict:
     """One episode of ``expert`` (built on the env after its reset; its ``act`` gives each action) on ``task``;
-    with ``noise`` > 0 the executed actions are perturbed (``Perturbed``) and the expert's clean ones recorded."""
+    with ``noise`` > 0 the executed actions are perturbed (``Perturbed``) and the expert's clean ones recorded:
+    on every step, or with ``noise_when`` (a test of the expert, as its phase) only on the steps it passes."""
     env = RoboMimicEnv(task)
     max_steps = env.max_steps if max_steps is None else max_steps
     stepped = Perturbed(env, noise, noise_prob, seed) if noise > 0 else env
     try:
         obs, _ = stepped.reset(seed=seed)
-        return record_demo(stepped, obs, expert(env).act, seed, max_steps, extra_steps)
+        agent = expert(env)
+        if noise > 0 and noise_when is not None:
+            stepped.active = lambda: noise_when(agent)
+        return record_demo(stepped, obs, agent.act, seed, max_steps, extra_steps)
     finally:
         env.close()

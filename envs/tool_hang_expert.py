@@ -24,6 +24,8 @@ hand as measured at that step, so slip in the grasp is corrected as it happens.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from .robomimic import RoboMimicEnv
@@ -46,6 +48,16 @@ class ToolHangExpert(_WristHand):
         >>> env = gym.make("falcon/ToolHang-v0"); obs, info = env.reset(seed=100000)
         >>> expert = ToolHangExpert(env.unwrapped)
         >>> obs, reward, terminated, truncated, info = env.step(expert.act())
+        >>> round(ToolHangExpert(env.unwrapped, grasp_spread=0.02, seed=3).grasp_along, 4)  # m along the grip
+        0.0195
+
+    Args:
+        env: the RoboMimic ToolHang env, just reset.
+        grasp_spread: the tool is grasped ``grasp_along`` metres from its grip's centre along the grip (the
+            tool's local x), drawn uniformly from [-grasp_spread, grasp_spread] for the episode (0: centred, the
+            default). Demos made with a spread show the hooking from off-centre grasps, as a policy makes them
+            (its hooking compensates: the hand's target follows the grasp as measured after the lift).
+        seed: seeds the draw (the episode's reset seed, so a demo is reproducible).
     """
 
     first_phase = "settle"
@@ -72,8 +84,14 @@ class ToolHangExpert(_WristHand):
     OVER_TAB, HOOK_UP = 0.016, 0.0035
     THREAD_SPEED = 0.001  # m per step along the bar
     TOOL_GAIN = 0.1  # of the ring's miss (when under 4 mm), added to the hand's target per step
+    MAX_GRASP_SPREAD = 0.03  # m: the grip is 8 cm long; the fingers stay on it
 
-    def __init__(self, env: RoboMimicEnv) -> None:
+    def __init__(self, env: RoboMimicEnv, grasp_spread: float = 0.0, seed: int = 0) -> None:
+        if not 0.0 <= grasp_spread <= self.MAX_GRASP_SPREAD:
+            raise ValueError(f"grasp_spread must be in [0, {self.MAX_GRASP_SPREAD}] m, got {grasp_spread}")
+        # its own stream (not the env's, nor DART's): the same seed gives the same grasp with or without noise
+        rng = np.random.default_rng([seed, 0x7001])
+        self.grasp_along = float(rng.uniform(-grasp_spread, grasp_spread)) if grasp_spread > 0 else 0.0
         super().__init__(env)
         sim, env_ = self.sim, self.sim_env
         self.frame_body = env_.obj_body_id["frame"]
@@ -202,7 +220,7 @@ class ToolHangExpert(_WristHand):
         """Pick the tool by its grip, thread its large ring over the bar's free end past the tab, let go."""
         ring = self.site("tool_hole1_center")
         if self.phase in ("t_approach", "t_descend", "t_grasp"):
-            grip = np.array(self.sim.data.geom_xpos[self.tool_grip])
+            grip = np.array(self.sim.data.geom_xpos[self.tool_grip]) + self.grasp_along * self.tool_axes()[:, 0]
             if self.phase != "t_grasp":
                 axes = self.tool_axes()  # closing along the tool's +y: held level, the fingers then close along -z
                 self.memo["yaw"] = self.wrist_yaw(float(np.arctan2(axes[1, 1], axes[0, 1])), 2 * np.pi)
@@ -272,12 +290,23 @@ def expert_episode(
     extra_steps: int = 10,
     noise: float = 0.0,
     noise_prob: float = 0.3,
+    grasp_spread: float = 0.0,
+    noise_tool_only: bool = False,
 ) -> dict:
     """One ToolHang episode of the scripted expert from reset seed ``seed`` (records as
     ``envs.robomimic_expert.expert_episode``). With ``noise`` > 0 the executed action is perturbed on ``noise_prob``
     of the steps (DART, ``envs.demo_recorder.Perturbed``): the expert, which reads the state every step, corrects,
     so the demos show recoveries from the off-nominal states a policy's own misses lead to (at the grasp, near the
-    hook), not only the expert's one path."""
+    hook), not only the expert's one path; ``noise_tool_only`` perturbs only the tool's phases (``t_*``), the
+    frame's insertion staying as the clean demos'. ``grasp_spread`` > 0 grasps the tool off its grip's centre, a
+    draw per seed (``ToolHangExpert``)."""
     if task != "tool_hang":
         raise ValueError(f"the ToolHang expert plays tool_hang, not {task!r}")
-    return run_expert(task, ToolHangExpert, seed, max_steps, extra_steps, noise, noise_prob)
+    expert = partial(ToolHangExpert, grasp_spread=grasp_spread, seed=seed)
+    when = _in_tool_phase if noise_tool_only else None
+    return run_expert(task, expert, seed, max_steps, extra_steps, noise, noise_prob, when)
+
+
+def _in_tool_phase(expert: ToolHangExpert) -> bool:
+    """The expert is at the tool (its phases from the tool's approach on are named ``t_*``)."""
+    return expert.phase.startswith("t_")

@@ -33,6 +33,14 @@ def collect(
         "the expert's, so demos show recoveries from off-nominal states.",
     ),
     noise_prob: float = typer.Option(0.3, help="Fraction of steps perturbed when --noise > 0."),
+    noise_tool_only: bool = typer.Option(
+        False, help="tool_hang: perturb only the tool phase's steps (the frame's insertion stays clean)."
+    ),
+    grasp_spread: float = typer.Option(
+        0.0,
+        help="tool_hang: the expert grasps the tool up to this far (m) from its grip's centre along it, a uniform "
+        "draw per demo, so demos show the hooking from off-centre grasps as a policy makes them.",
+    ),
 ) -> None:
     """Collect scripted-expert demos in Diffusion Policy's zarr layout (appendable, seeded, below the test seeds)."""
     env = env_name(env, task_name)
@@ -44,6 +52,22 @@ def collect(
                 f"--noise is not supported by the {env} expert (blockpush's, kitchen's and tool_hang's take it)"
             )
         episode_fn = partial(episode_fn, noise=noise, noise_prob=noise_prob)
+    if noise_tool_only:
+        if noise <= 0:
+            raise typer.BadParameter("--noise-tool-only needs --noise > 0")
+        if "noise_tool_only" not in inspect.signature(task.expert_episode).parameters:
+            raise typer.BadParameter(f"--noise-tool-only is not supported by the {env} expert (tool_hang's takes it)")
+        episode_fn = partial(episode_fn, noise_tool_only=True)
+    if grasp_spread:
+        if "grasp_spread" not in inspect.signature(task.expert_episode).parameters:
+            raise typer.BadParameter(f"--grasp-spread is not supported by the {env} expert (tool_hang's takes it)")
+        from envs.tool_hang_expert import ToolHangExpert  # the one expert that takes it (checked above)
+
+        if not 0.0 < grasp_spread <= ToolHangExpert.MAX_GRASP_SPREAD:
+            raise typer.BadParameter(
+                f"--grasp-spread must be in (0, {ToolHangExpert.MAX_GRASP_SPREAD}] m, got {grasp_spread}"
+            )
+        episode_fn = partial(episode_fn, grasp_spread=grasp_spread)
     out = out or Path(f"data/{env}.zarr")
     attrs_seeds: list[int] = []
     attrs: dict = {}
@@ -81,7 +105,12 @@ def collect(
             "noise": noise,
             "prob": noise_prob,
         }
+        if noise_tool_only:
+            batch["phases"] = "tool"
         new_attrs["perturbed"] = list(attrs.get("perturbed", [])) + [batch]
+    if grasp_spread:
+        batch = {"seeds": [kept[0]["seed"], kept[-1]["seed"]], "episodes": len(kept), "spread": grasp_spread}
+        new_attrs["grasp_spread"] = list(attrs.get("grasp_spread", [])) + [batch]
     total = append_episodes(out, kept, task.data_keys, new_attrs)
     console.print(
         f"wrote {len(kept)} episodes ({sum(len(r['action']) for r in kept)} steps) to {out}; {total} episodes in all"

@@ -32,11 +32,12 @@ stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
 # seed after the last one there), then `stage results/tool_hang_ckpt5 results/tool_hang_ckpt3 7300 80 1e-4` with
 # DATA=data/tool_hang_400.zarr (all 7,300 steps in 78 min, loss 0.0019): 8/30 DDPM-100 plain on validation seeds
 # 200000-200029, stage 3 15/30, so stage 5 is not in the chain either.
-# 2026-12-24 (session 29), demos made, stage not yet trained: stage 5's design with 200 DART demos (seeds from
-# 217, as stage 5's; the executed action perturbed by noise 0.1 on 30% of the steps, the expert's clean action
-# recorded) in place of its 200 clean ones. The demos: `cp -r data/tool_hang.zarr data/tool_hang_dart.zarr`, then
-# `$F collect tool_hang --episodes 200 --noise 0.1 --noise-prob 0.3 --out data/tool_hang_dart.zarr --workers 2`
-# (appends); the stage, with DATA=data/tool_hang_dart.zarr:
-# `stage results/tool_hang_ckpt6 results/tool_hang_ckpt3 7300 80 1e-4` (as stage 5).
+# 2026-12-24 (session 30), tried and not kept: stage 5's design with 200 DART demos (seeds from 217, as stage 5's;
+# the executed action perturbed by noise 0.1 on 30% of the steps, the expert's clean action recorded) in place of its
+# 200 clean ones: `cp -r data/tool_hang.zarr data/tool_hang_dart.zarr`, then `$F collect tool_hang --episodes 200
+# --noise 0.1 --noise-prob 0.3 --out data/tool_hang_dart.zarr --workers 2` (appends), then with
+# DATA=data/tool_hang_dart.zarr `stage results/tool_hang_ckpt6 results/tool_hang_ckpt3 7300 80 1e-4` (6,939 steps in
+# 80 min, loss 0.0136): DDPM-100 plain 22/60 on validation seeds 200000-200059, stage 3 24/60; the frame stood in
+# 37 of the 60 episodes (stage 3: 59), the tool hung in 22 of those 37 (stage 3: 24 of 59). Not in the chain.
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
 join_logs checkpoints/tool_hang/in_training/train_log.csv

@@ -71,3 +71,14 @@ def test_tool_hang_noisy_demo_runs_perturbed_and_records_the_experts_clean_actio
     assert noisy["action"].shape == (30, 7) and np.abs(noisy["action"]).max() <= 1.0
     again = expert_episode("tool_hang", 4, max_steps=30, noise=0.2, noise_prob=0.5)
     assert np.array_equal(again["action"], noisy["action"])  # seeded
+
+
+def test_tool_hang_tool_only_noise_leaves_the_frame_phase_clean_and_perturbs_the_tool_phase():
+    pytest.importorskip("robosuite", reason="robosuite is not installed (extra 'robomimic')")
+    from envs.tool_hang_expert import expert_episode
+
+    clean = expert_episode("tool_hang", 4, max_steps=420)
+    tool_only = expert_episode("tool_hang", 4, max_steps=420, noise=0.2, noise_prob=0.5, noise_tool_only=True)
+    differs = np.flatnonzero(np.any(clean["obs"] != tool_only["obs"], axis=1))
+    assert len(differs) > 0  # the tool's approach was perturbed
+    assert differs[0] > 200  # not before: the frame stands after step 200 and the tool phase starts after that

@@ -42,6 +42,8 @@ MODULES = [
     "falcon_cli.tune.record",
     "falcon_cli.tune.command",
     "envs.rendering",
+    "envs.demo_recorder",
+    "envs.tool_hang_expert",
 ]
 
 

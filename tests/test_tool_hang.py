@@ -92,3 +92,65 @@ def test_the_tool_phase_probe_reads_the_tool_on_the_table_at_reset():
         assert state["ring_dist_mm"] > 100 and state["grip_tool_mm"] > 100  # far from the bar and the hand
     finally:
         env.close()
+
+
+def test_a_spread_grasp_holds_the_tool_off_its_grip_centre_and_still_hangs_it():
+    env = RoboMimicEnv("tool_hang")
+    try:
+        env.reset(seed=3)
+        expert = ToolHangExpert(env, grasp_spread=0.02, seed=3)
+        assert abs(expert.grasp_along - 0.0195) < 1e-4  # the draw of the class doctest
+        info: dict = {}
+        held = None  # the hand in the tool's frame, as recorded after the lift
+        for _ in range(TASKS["tool_hang"].max_steps):
+            _, _, terminated, _, info = env.step(expert.act())
+            if held is None and expert.phase == "t_carry":
+                held = expert.memo["held"][0]
+            if terminated or info["is_success"]:
+                break
+        assert held is not None and abs(held[0] - expert.grasp_along) < 0.004  # along the grip, where it was drawn
+        assert info["is_success"]
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="grasp_spread must be in"):
+        ToolHangExpert(env, grasp_spread=0.05)
+
+
+def test_collect_records_the_grasp_spread_and_tool_only_noise_and_refuses_them_where_unsupported(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    import falcon_cli.collect as collect
+    from falcon_cli.dataset import read_episodes
+    from falcon_cli.main import app
+
+    given = []  # the expert options each batch ran with
+
+    def fake_expert(episode_fn, seeds, workers, label):
+        given.append(episode_fn.keywords)
+        ep = {"obs": np.zeros((4, 53), np.float32), "action": np.zeros((4, 7), np.float32), "steps": 4}
+        return [{**ep, "seed": s, "success": True} for s in seeds]
+
+    monkeypatch.setattr(collect, "run_expert", fake_expert)
+    runner = CliRunner()
+    out = tmp_path / "th.zarr"
+    args = ["collect", "tool_hang", "--episodes", "2", "--out", str(out), "--seed", "5"]
+    result = runner.invoke(app, [*args, "--grasp-spread", "0.02"])
+    assert result.exit_code == 0, result.output
+    assert given == [{"grasp_spread": 0.02}]
+    assert read_episodes(out, ("obs",))[2]["grasp_spread"] == [{"seeds": [5, 6], "episodes": 2, "spread": 0.02}]
+    result = runner.invoke(app, [*args[:-2], "--noise", "0.1", "--noise-tool-only"])  # appends from seed 7
+    assert result.exit_code == 0, result.output
+    assert given[-1] == {"noise": 0.1, "noise_prob": 0.3, "noise_tool_only": True}
+    batch = {"seeds": [7, 8], "episodes": 2, "noise": 0.1, "prob": 0.3, "phases": "tool"}
+    assert read_episodes(out, ("obs",))[2]["perturbed"] == [batch]
+    for bad, message in [
+        (["--grasp-spread", "0.05"], "must be in (0, 0.03]"),
+        (["--noise-tool-only"], "needs --noise > 0"),
+    ]:
+        result = runner.invoke(app, [*args, *bad])
+        assert result.exit_code == 2 and message in result.output, result.output
+    pusht = ["collect", "pusht", "--episodes", "1", "--out", str(tmp_path / "p.zarr")]
+    result = runner.invoke(app, [*pusht, "--grasp-spread", "0.02"])
+    assert result.exit_code == 2 and "not supported by the pusht expert" in result.output
+    result = runner.invoke(app, [*pusht, "--noise", "1", "--noise-tool-only"])
+    assert result.exit_code == 2 and "not supported by the pusht expert" in result.output

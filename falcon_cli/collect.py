@@ -16,6 +16,13 @@ from .registry import TEST_SEED_START, env_name, envs_help, get_task
 from .ui import console
 
 
+def _needs_support(episode_fn, option: str, env: str, which: str) -> None:
+    """Stop with a one-line error when ``env``'s expert takes no ``option`` keyword (``which``: the ones that do)."""
+    if option not in inspect.signature(episode_fn).parameters:
+        flag = "--" + option.replace("_", "-")
+        raise typer.BadParameter(f"{flag} is not supported by the {env} expert (it is for {which})")
+
+
 def collect(
     env: str = typer.Argument(..., help=f"Env to collect demos for ({envs_help(with_expert=True)})."),
     task_name: MetaWorldTask = None,
@@ -47,20 +54,15 @@ def collect(
     task = get_task(env, need_expert=True)
     episode_fn = task.expert_episode
     if noise > 0:
-        if "noise" not in inspect.signature(episode_fn).parameters:
-            raise typer.BadParameter(
-                f"--noise is not supported by the {env} expert (blockpush's, kitchen's and tool_hang's take it)"
-            )
+        _needs_support(task.expert_episode, "noise", env, "blockpush, kitchen and tool_hang")
         episode_fn = partial(episode_fn, noise=noise, noise_prob=noise_prob)
     if noise_tool_only:
         if noise <= 0:
             raise typer.BadParameter("--noise-tool-only needs --noise > 0")
-        if "noise_tool_only" not in inspect.signature(task.expert_episode).parameters:
-            raise typer.BadParameter(f"--noise-tool-only is not supported by the {env} expert (tool_hang's takes it)")
+        _needs_support(task.expert_episode, "noise_tool_only", env, "tool_hang")
         episode_fn = partial(episode_fn, noise_tool_only=True)
     if grasp_spread:
-        if "grasp_spread" not in inspect.signature(task.expert_episode).parameters:
-            raise typer.BadParameter(f"--grasp-spread is not supported by the {env} expert (tool_hang's takes it)")
+        _needs_support(task.expert_episode, "grasp_spread", env, "tool_hang")
         from envs.tool_hang_expert import ToolHangExpert  # the one expert that takes it (checked above)
 
         if not 0.0 < grasp_spread <= ToolHangExpert.MAX_GRASP_SPREAD:

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The ToolHang checkpoint, end to end: 200 scripted-expert demos (seeds from 0, failed seeds skipped), the Can-size
-# ConditionalUnet1D (64/128/256) on 53-dim observations and 7-dim actions trained in stages (each continues the
-# last with a fresh optimizer and its own cosine schedule), each stage's fp16 copy in
+# The ToolHang checkpoint, end to end: 200 scripted-expert demos (seeds from 0, failed seeds skipped; 200 more with
+# the tool phase perturbed for the last stage), the Can-size ConditionalUnet1D (64/128/256) on 53-dim observations
+# and 7-dim actions trained in stages (each continues the last with a fresh optimizer and its own cosine schedule),
+# each stage's fp16 copy in
 # checkpoints/tool_hang/in_training until the checkpoint reaches its target (DDPM-100 plain >= 0.50 on the test
 # seeds), then in checkpoints/tool_hang.
 # Usage: bash scripts/tool_hang.sh   Steps already done are kept. Env: THREADS (training, default 2).
@@ -39,5 +40,14 @@ stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
 # DATA=data/tool_hang_dart.zarr `stage results/tool_hang_ckpt6 results/tool_hang_ckpt3 7300 80 1e-4` (6,939 steps in
 # 80 min, loss 0.0136): DDPM-100 plain 22/60 on validation seeds 200000-200059, stage 3 24/60; the frame stood in
 # 37 of the 60 episodes (stage 3: 59), the tool hung in 22 of those 37 (stage 3: 24 of 59). Not in the chain.
+# 2026-12-24 (session 31): THREADS=2, alone; stage 6's design with DART only on the tool's phases (the frame's steps
+# as the clean demos'), since stage 6's frame-phase noise cost the frame insertion (37/60). 200 kept of 238 seeds,
+# 20 min; all 7,300 steps in 65.6 min, loss 0.0090; DDPM-100 plain 29/60 on validation seeds 200000-200059 (stage 3
+# 24/60; the frame stood in 58): kept, the best on validation so far, though within the noise of stage 3.
+TOOL=data/tool_hang_tool.zarr
+[ -d "$TOOL" ] || { cp -r "$DATA" "$TOOL" && $F collect tool_hang --episodes 200 --noise 0.1 --noise-prob 0.3 \
+  --noise-tool-only --out "$TOOL" --workers 2; }
+DATA=$TOOL
+stage results/tool_hang_ckpt7 results/tool_hang_ckpt3 7300 80 1e-4
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
 join_logs checkpoints/tool_hang/in_training/train_log.csv

@@ -2,9 +2,8 @@
 # The ToolHang checkpoint, end to end: 200 scripted-expert demos (seeds from 0, failed seeds skipped; 200 more with
 # the tool phase perturbed for the last stage), the Can-size ConditionalUnet1D (64/128/256) on 53-dim observations
 # and 7-dim actions trained in stages (each continues the last with a fresh optimizer and its own cosine schedule),
-# each stage's fp16 copy in
-# checkpoints/tool_hang/in_training until the checkpoint reaches its target (DDPM-100 plain >= 0.50 on the test
-# seeds), then in checkpoints/tool_hang.
+# each stage's fp16 copy in checkpoints/tool_hang/in_training until the checkpoint reaches its target (DDPM-100
+# plain >= 0.50 on the test seeds), then in checkpoints/tool_hang.
 # Usage: bash scripts/tool_hang.sh   Steps already done are kept. Env: THREADS (training, default 2).
 # The stages stop at their --minutes budgets, so a rerun on another machine stops at other step counts. A session
 # that continues the training without the earlier stages' results/ runs the next stage by hand, with

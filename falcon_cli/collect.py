@@ -23,6 +23,13 @@ def _needs_support(episode_fn, option: str, env: str, which: str) -> None:
         raise typer.BadParameter(f"{flag} is not supported by the {env} expert (it is for {which})")
 
 
+def _record_batch(new_attrs: dict, attrs: dict, key: str, kept: list[dict], **fields: object) -> None:
+    """Add this run's batch (its seed range, its episode count and ``fields``) to the attrs' list ``key``, after
+    the batches the zarr already records."""
+    batch = {"seeds": [kept[0]["seed"], kept[-1]["seed"]], "episodes": len(kept), **fields}
+    new_attrs[key] = list(attrs.get(key, [])) + [batch]
+
+
 def collect(
     env: str = typer.Argument(..., help=f"Env to collect demos for ({envs_help(with_expert=True)})."),
     task_name: MetaWorldTask = None,
@@ -101,18 +108,10 @@ def collect(
     kept = kept[:episodes]
     new_attrs = {"env": env, "expert": task.expert_name, "seeds": attrs_seeds + [r["seed"] for r in kept]}
     if noise > 0:
-        batch = {
-            "seeds": [kept[0]["seed"], kept[-1]["seed"]],
-            "episodes": len(kept),
-            "noise": noise,
-            "prob": noise_prob,
-        }
-        if noise_tool_only:
-            batch["phases"] = "tool"
-        new_attrs["perturbed"] = list(attrs.get("perturbed", [])) + [batch]
+        phases = {"phases": "tool"} if noise_tool_only else {}
+        _record_batch(new_attrs, attrs, "perturbed", kept, noise=noise, prob=noise_prob, **phases)
     if grasp_spread:
-        batch = {"seeds": [kept[0]["seed"], kept[-1]["seed"]], "episodes": len(kept), "spread": grasp_spread}
-        new_attrs["grasp_spread"] = list(attrs.get("grasp_spread", [])) + [batch]
+        _record_batch(new_attrs, attrs, "grasp_spread", kept, spread=grasp_spread)
     total = append_episodes(out, kept, task.data_keys, new_attrs)
     console.print(
         f"wrote {len(kept)} episodes ({sum(len(r['action']) for r in kept)} steps) to {out}; {total} episodes in all"

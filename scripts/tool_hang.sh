@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The ToolHang checkpoint, end to end: 200 scripted-expert demos (seeds from 0, failed seeds skipped; 200 more with
-# the tool phase perturbed for the last stage), the Can-size ConditionalUnet1D (64/128/256) on 53-dim observations
-# and 7-dim actions trained in stages (each continues the last with a fresh optimizer and its own cosine schedule),
-# each stage's fp16 copy in checkpoints/tool_hang/in_training until the checkpoint reaches its target (DDPM-100
-# plain >= 0.50 on the test seeds), then in checkpoints/tool_hang.
+# the tool phase perturbed, then 200 with the tool grasped off-centre, for the last two stages), the Can-size
+# ConditionalUnet1D (64/128/256) on 53-dim observations and 7-dim actions trained in stages (each continues the last
+# with a fresh optimizer and its own cosine schedule), each stage's fp16 copy in checkpoints/tool_hang/in_training
+# until the checkpoint reaches its target (DDPM-100 plain >= 0.50 on the test seeds), then in checkpoints/tool_hang.
 # Usage: bash scripts/tool_hang.sh   Steps already done are kept. Env: THREADS (training, default 2).
 # The stages stop at their --minutes budgets, so a rerun on another machine stops at other step counts. A session
 # that continues the training without the earlier stages' results/ runs the next stage by hand, with
@@ -18,6 +18,16 @@ ENV=tool_hang
 TRAIN_ARGS=()
 # shellcheck source=scripts/train_stages.sh
 source scripts/train_stages.sh
+# add_demos SRC DEST ARGS...: DEST = a copy of SRC with `falcon collect tool_hang ARGS` appended, built as DEST.part
+# and moved to DEST only once the collect has written (an interrupted one leaves no DEST to be taken for done).
+add_demos() {
+  local src=$1 dest=$2
+  shift 2
+  [ -d "$dest" ] && return 0
+  rm -rf "$dest.part" && cp -r "$src" "$dest.part"
+  $F collect tool_hang --episodes 200 --out "$dest.part" --workers 2 "$@"
+  mv "$dest.part" "$dest"
+}
 # 2026-12-23 (session 24): THREADS=2, alone
 stage results/tool_hang_ckpt "" 8000 35 3e-4
 # 2026-12-23 (session 25): THREADS=2, alone
@@ -44,9 +54,16 @@ stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
 # 20 min; all 7,300 steps in 65.6 min, loss 0.0090; DDPM-100 plain 29/60 on validation seeds 200000-200059 (stage 3
 # 24/60; the frame stood in 58): kept, the best on validation so far, though within the noise of stage 3.
 TOOL=data/tool_hang_tool.zarr
-[ -d "$TOOL" ] || { cp -r "$DATA" "$TOOL" && $F collect tool_hang --episodes 200 --noise 0.1 --noise-prob 0.3 \
-  --noise-tool-only --out "$TOOL" --workers 2; }
+add_demos "$DATA" "$TOOL" --noise 0.1 --noise-prob 0.3 --noise-tool-only
 DATA=$TOOL
 stage results/tool_hang_ckpt7 results/tool_hang_ckpt3 7300 80 1e-4
+# 2026-12-24 (session 32): THREADS=2, alone; 200 demos with the grasp on the tool's grip spread by up to 25 mm
+# (`--grasp-spread 0.025`) added to stage 7's 400, so that the tool phase sees more than one grasp; lower lr, as a
+# fine-tune of stage 7. 200 kept of 216 seeds (93%), 19 min; all 6,500 steps in 62.0 min, loss 0.0071; DDPM-100
+# plain 32/60 on validation seeds 200000-200059 (stage 7 29/60, sign p = 0.66): kept, the first at 0.50 on validation.
+GRASP=data/tool_hang_grasp.zarr
+add_demos "$DATA" "$GRASP" --grasp-spread 0.025
+DATA=$GRASP
+stage results/tool_hang_ckpt8 results/tool_hang_ckpt7 6500 70 5e-5
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half
 join_logs checkpoints/tool_hang/in_training/train_log.csv

@@ -60,7 +60,8 @@ stage results/tool_hang_ckpt7 results/tool_hang_ckpt3 7300 80 1e-4
 # 2026-12-24 (session 32): THREADS=2, alone; 200 demos with the grasp on the tool's grip spread by up to 25 mm
 # (`--grasp-spread 0.025`) added to stage 7's 400, so that the tool phase sees more than one grasp; lower lr, as a
 # fine-tune of stage 7. 200 kept of 216 seeds (93%), 19 min; all 6,500 steps in 62.0 min, loss 0.0071; DDPM-100
-# plain 32/60 on validation seeds 200000-200059 (stage 7 29/60, sign p = 0.66): kept, the first at 0.50 on validation.
+# plain 32/60 on validation seeds 200000-200059 (stage 7 29/60, sign p = 0.66): kept, the first at 0.50 on validation;
+# on the test seeds 100000-100049, 17/50 (34%), so still in training.
 GRASP=data/tool_hang_grasp.zarr
 add_demos "$DATA" "$GRASP" --grasp-spread 0.025
 DATA=$GRASP

@@ -10,15 +10,13 @@ cd "$(dirname "$0")/.."
 THREADS=${THREADS:-2}
 TA=${TA:-2}
 F=.venv/bin/falcon
-DATA=data/blockpush_dart.zarr  # clean + perturbed demos (falcon collect defaults to data/blockpush.zarr)
-if [ ! -d "$DATA" ]; then
-  $F collect blockpush --episodes 1000 --out "$DATA"
-  $F collect blockpush --episodes 1000 --seed 2000 --noise 0.01 --out "$DATA"  # appends, records the noise
-fi
 ENV=blockpush
 TRAIN_ARGS=(--abs-action)
 # shellcheck source=scripts/train_stages.sh
 source scripts/train_stages.sh
+add_demos "" data/blockpush.zarr 1000
+DATA=data/blockpush_dart.zarr  # a copy of the clean demos with the perturbed ones appended (the zarr records the noise)
+add_demos data/blockpush.zarr "$DATA" 1000 --seed 2000 --noise 0.01
 stage results/bp_abs "" 14000 28 5e-4 --down-dims 32,64,128 --embed-dim 32
 stage results/bp_abs2 results/bp_abs 10000 19 2e-4
 stage results/bp_abs3 results/bp_abs2 9500 18 1.5e-4

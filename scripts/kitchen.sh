@@ -9,15 +9,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 THREADS=${THREADS:-2}
 F=.venv/bin/falcon
-DATA=data/kitchen_dart.zarr
-if [ ! -d "$DATA" ]; then
-  $F collect kitchen --episodes 300 --out "$DATA"
-  $F collect kitchen --episodes 200 --seed 1000 --noise 0.1 --out "$DATA"  # appends, records the noise
-fi
 ENV=kitchen
 TRAIN_ARGS=()
 # shellcheck source=scripts/train_stages.sh
 source scripts/train_stages.sh
+add_demos "" data/kitchen.zarr 300
+DATA=data/kitchen_dart.zarr  # a copy of the clean demos with the perturbed ones appended (the zarr records the noise)
+add_demos data/kitchen.zarr "$DATA" 200 --seed 1000 --noise 0.1
 stage results/kitchen_ckpt "" 15000 50 3e-4
 stage results/kitchen_ckpt2 results/kitchen_ckpt 5500 52 2e-4
 stage results/kitchen_ckpt3 results/kitchen_ckpt2 4800 42 1e-4

@@ -12,22 +12,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 THREADS=${THREADS:-2}
 F=.venv/bin/falcon
-DATA=data/tool_hang.zarr
-[ -d "$DATA" ] || $F collect tool_hang --episodes 200 --out "$DATA" --workers 2
 ENV=tool_hang
 TRAIN_ARGS=()
 # shellcheck source=scripts/train_stages.sh
 source scripts/train_stages.sh
-# add_demos SRC DEST ARGS...: DEST = a copy of SRC with `falcon collect tool_hang ARGS` appended, built as DEST.part
-# and moved to DEST only once the collect has written (an interrupted one leaves no DEST to be taken for done).
-add_demos() {
-  local src=$1 dest=$2
-  shift 2
-  [ -d "$dest" ] && return 0
-  rm -rf "$dest.part" && cp -r "$src" "$dest.part"
-  $F collect tool_hang --episodes 200 --out "$dest.part" --workers 2 "$@"
-  mv "$dest.part" "$dest"
-}
+DATA=data/tool_hang.zarr
+add_demos "" "$DATA" 200 --workers 2
 # 2026-12-23 (session 24): THREADS=2, alone
 stage results/tool_hang_ckpt "" 8000 35 3e-4
 # 2026-12-23 (session 25): THREADS=2, alone
@@ -54,7 +44,7 @@ stage results/tool_hang_ckpt3 results/tool_hang_ckpt2 8000 85 1e-4
 # 20 min; all 7,300 steps in 65.6 min, loss 0.0090; DDPM-100 plain 29/60 on validation seeds 200000-200059 (stage 3
 # 24/60; the frame stood in 58): kept, the best on validation so far, though within the noise of stage 3.
 TOOL=data/tool_hang_tool.zarr
-add_demos "$DATA" "$TOOL" --noise 0.1 --noise-prob 0.3 --noise-tool-only
+add_demos "$DATA" "$TOOL" 200 --workers 2 --noise 0.1 --noise-prob 0.3 --noise-tool-only
 DATA=$TOOL
 stage results/tool_hang_ckpt7 results/tool_hang_ckpt3 7300 80 1e-4
 # 2026-12-24 (session 32): THREADS=2, alone; 200 demos with the grasp on the tool's grip spread by up to 25 mm
@@ -63,7 +53,7 @@ stage results/tool_hang_ckpt7 results/tool_hang_ckpt3 7300 80 1e-4
 # plain 32/60 on validation seeds 200000-200059 (stage 7 29/60, sign p = 0.66): kept, the first at 0.50 on validation;
 # on the test seeds 100000-100049, 17/50 (34%), so still in training.
 GRASP=data/tool_hang_grasp.zarr
-add_demos "$DATA" "$GRASP" --grasp-spread 0.025
+add_demos "$DATA" "$GRASP" 200 --workers 2 --grasp-spread 0.025
 DATA=$GRASP
 stage results/tool_hang_ckpt8 results/tool_hang_ckpt7 6500 70 5e-5
 $F convert "${STAGES[-1]}" checkpoints/tool_hang/in_training --half

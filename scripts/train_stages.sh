@@ -1,6 +1,19 @@
-# Sourced by the staged training recipes (blockpush.sh, kitchen.sh, transport.sh, tool_hang.sh): one `stage` per
-# `falcon train` run, each continuing the last with a fresh optimizer (`--init`). Needs F (the falcon command), ENV,
-# DATA and THREADS set; TRAIN_ARGS (an array) goes to every stage.
+# Sourced by the staged training recipes (blockpush.sh, kitchen.sh, transport.sh, tool_hang.sh): `add_demos` for each
+# collect, one `stage` per `falcon train` run, each continuing the last with a fresh optimizer (`--init`). Needs F
+# (the falcon command) and ENV set, then DATA and THREADS before the first stage; TRAIN_ARGS (an array) goes to every
+# stage.
+# add_demos SRC DEST EPISODES [COLLECT_ARGS...]: DEST = a copy of SRC ('' for none) with `falcon collect $ENV --episodes
+# EPISODES COLLECT_ARGS` appended; skipped when DEST exists. Built as DEST.part and moved to DEST only once the collect
+# has written, so an interrupted collect (or a copy that never got its demos) is not taken for done on a rerun.
+add_demos() {
+  local src=$1 dest=$2 episodes=$3
+  shift 3
+  [ -d "$dest" ] && return 0
+  rm -rf "$dest.part"
+  if [ -n "$src" ]; then cp -r "$src" "$dest.part"; fi
+  $F collect "$ENV" --episodes "$episodes" --out "$dest.part" "$@"
+  mv "$dest.part" "$dest"
+}
 STAGES=()  # the stages' output directories, in order (the last one is converted, join_logs joins their logs)
 # stage OUT INIT STEPS MINUTES LR [FIRST_ARGS...]: train into OUT from INIT ('' for none: FIRST_ARGS, the first
 # stage's architecture, apply; --init carries it on); skipped when OUT already holds a finished run.

@@ -12,12 +12,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 THREADS=${THREADS:-2}
 F=.venv/bin/falcon
-DATA=data/transport.zarr
-[ -d "$DATA" ] || $F collect transport --episodes 200 --out "$DATA"
 ENV=transport
 TRAIN_ARGS=()
 # shellcheck source=scripts/train_stages.sh
 source scripts/train_stages.sh
+DATA=data/transport.zarr
+add_demos "" "$DATA" 200
 # 2026-12-22: THREADS=1 (a `falcon tune` used the other core); stopped by its budget
 stage results/transport_ckpt "" 12000 70 3e-4
 # 2026-12-22 (session 21): THREADS=1 (a `falcon tune` used the other core); stopped by its budget

@@ -50,7 +50,12 @@ def start(address: str | None, threads: int) -> Any:
             os.environ["PYTHONPATH"] = os.pathsep.join(
                 p for p in (str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH")) if p
             )
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+        except ConnectionError as e:  # no instance at --address, or its token missing (AuthenticationError)
+            import typer
+
+            raise typer.BadParameter(f"--address {address}: {' '.join(str(e).split())}") from None
     return ray
 
 

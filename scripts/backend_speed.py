@@ -39,6 +39,9 @@ def run_once(env: str, opts: list[str], backend: str, episodes: int, out: Path) 
     cmd += ["--workers", "2", "--threads", "1", "--backend", backend.split("-")[0]]
     if backend == "ray-running":
         cmd += ["--address", "auto"]
+        # Ray >= 2.61 authenticates every cluster with a token: made once in ~/.ray/auth_token, then reused (a Ray
+        # before 2.52 has no such command and needs no token: its failure is not checked)
+        subprocess.run([".venv/bin/ray", "get-auth-token", "--generate"], check=False, capture_output=True)
         subprocess.run(
             [".venv/bin/ray", "start", "--head", "--num-cpus", "2", "--include-dashboard", "false"],
             check=True,

@@ -111,3 +111,15 @@ def test_backend_options_are_checked():
         result = CliRunner().invoke(app, ["eval", "pusht", "--episodes", "1", *args])
         assert result.exit_code == 2 and "Traceback" not in result.output
         assert words in " ".join(result.output.replace("│", " ").split())
+
+
+def test_an_address_with_no_instance_or_no_token_is_a_one_line_error(monkeypatch):
+    def refuse(**_):  # what ray.init raises for a token-authenticated cluster when this host has no token
+        raise ray.exceptions.AuthenticationError("Token authentication is enabled on this client,\nbut it has no token")
+
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", refuse)
+    result = CliRunner().invoke(app, ["eval", "pusht", "--episodes", "1", "--backend", "ray", "--address", "auto"])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    words = " ".join(result.output.replace("│", " ").split())
+    assert "--address auto: Token authentication is enabled on this client, but it has no token" in words

@@ -3,10 +3,13 @@
 Runs `falcon eval` three ways per case on both cores (2 workers x 1 thread): `--backend local`; `--backend ray`,
 which starts a local Ray instance for the command (its wall-clock includes that and the actors' start); and
 `--backend ray --address auto` against an instance started beforehand (`ray start --head --num-cpus 2`), as on a
-cluster. Runs vary by 10-20% on this machine, so each case is repeated (`--repeats`, default 3) with the three ways
-in a rotating order (drift shared out), and the summary gives per way the median wall-clock and the median, lowest
-and highest ratio to the pool run of the same repeat. Writes benchmarks/backend_speed.json: each command's
-wall-clock, episodes per minute, whether the runs hold the same episodes (timings aside), and that summary.
+cluster. Each way runs the 20 episodes and, beside them, the first 2 alone: a backend's cost per command (start,
+policy, shut-down) is the 2-episode run's wall-clock over the pool's, its cost per episode the difference of the
+slopes, (20-episode wall - 2-episode wall) / 18, against the pool's. Runs vary by 10-20% on this machine, so each case
+is repeated (`--repeats`, default 3) with the three ways in a rotating order (drift shared out), and the summary gives
+per way the medians of the wall-clock, of the ratio to the pool run of the same repeat (median, lowest, highest) and
+of the two costs. Writes benchmarks/backend_speed.json: each command's wall-clock, episodes per minute, whether the
+runs hold the same episodes (timings aside), and that summary.
 Usage: .venv/bin/python scripts/backend_speed.py [--smoke] [--repeats N]   (run it with nothing else on the machine)
 """
 
@@ -61,16 +64,20 @@ def main() -> None:
     smoke = "--smoke" in sys.argv
     repeats = int(sys.argv[sys.argv.index("--repeats") + 1]) if "--repeats" in sys.argv else (1 if smoke else 3)
     episodes = 2 if smoke else 20
+    short = 1 if smoke else 2  # the short run beside each long one: a backend's cost per command
     out = Path("results/backend")
     out.mkdir(parents=True, exist_ok=True)
     rows, summary_rows = [], []
     for env, opts in CASES:
         walls: dict[str, list[float]] = {b: [] for b in BACKENDS}
         ratios: dict[str, list[float]] = {b: [] for b in BACKENDS[1:]}
+        per_command: dict[str, list[float]] = {b: [] for b in BACKENDS[1:]}
+        per_episode: dict[str, list[float]] = {b: [] for b in BACKENDS[1:]}
         for rep in range(repeats):
             order = BACKENDS[rep % 3 :] + BACKENDS[: rep % 3]  # rotate: each way runs first, second and third
-            runs = {}
+            runs, shorts = {}, {}
             for backend in order:
+                shorts[backend] = run_once(env, opts, backend, short, out)[0]
                 wall, record, command = run_once(env, opts, backend, episodes, out)
                 runs[backend] = (wall, record)
                 walls[backend].append(wall)
@@ -79,16 +86,23 @@ def main() -> None:
                     "env": env, "backend": backend, "repeat": rep, "command": command, "episodes": episodes,
                     "wall_s": wall, "episodes_per_minute": 60 * episodes / wall, "episode_seconds": episode_s,
                 })  # fmt: skip
-                print(f"{env} {backend} (repeat {rep}): {wall:.1f} s, {60 * episodes / wall:.2f} episodes/min")
+                print(f"{env} {backend} (repeat {rep}): {wall:.1f} s, {60 * episodes / wall:.2f} episodes/min; "
+                      f"{short} episode(s): {shorts[backend]:.1f} s")  # fmt: skip
             episodes_of = {b: strip([r["episodes"] for r in rec["runs"]]) for b, (_, rec) in runs.items()}
             local = runs["local"][0]
             for backend in BACKENDS[1:]:
                 wall = runs[backend][0]
                 same = episodes_of[backend] == episodes_of["local"]
                 ratios[backend].append(wall / local)
+                command_s = shorts[backend] - shorts["local"]
+                episode_s = ((wall - shorts[backend]) - (local - shorts["local"])) / (episodes - short)
+                per_command[backend].append(command_s)
+                per_episode[backend].append(episode_s)
                 rows.append({
                     "env": env, "backend": backend, "repeat": rep, "same_episodes": same, "over_local": wall / local,
-                    "overhead_s_per_episode": (wall - local) / episodes,
+                    "overhead_s_per_episode": (wall - local) / episodes, "short_episodes": short,
+                    "short_wall_s": shorts[backend], "local_short_wall_s": shorts["local"],
+                    "overhead_s_per_command": command_s, "overhead_s_per_added_episode": episode_s,
                 })  # fmt: skip
                 print(f"{env} {backend} (repeat {rep}): same episodes {same}, wall-clock / pool {wall / local:.3f}")
         for backend in BACKENDS:
@@ -99,6 +113,8 @@ def main() -> None:
                 r = ratios[backend]
                 entry |= {"median_over_local": statistics.median(r), "min_over_local": min(r), "max_over_local": max(r)}
                 entry["median_overhead_s_per_episode"] = (med - statistics.median(walls["local"])) / episodes
+                entry["median_overhead_s_per_command"] = statistics.median(per_command[backend])
+                entry["median_overhead_s_per_added_episode"] = statistics.median(per_episode[backend])
             summary_rows.append(entry)
             print(json.dumps(entry))
     if not smoke:

@@ -55,7 +55,8 @@ def start(address: str | None, threads: int) -> Any:
         except ConnectionError as e:  # no instance at --address, or its token missing (AuthenticationError)
             import typer
 
-            raise typer.BadParameter(f"--address {address}: {' '.join(str(e).split())}") from None
+            where = f"--address {address}" if address else "a local Ray instance"
+            raise typer.BadParameter(f"{where}: {' '.join(str(e).split())}") from None
     return ray
 
 

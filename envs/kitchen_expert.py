@@ -107,16 +107,26 @@ class ArmIK:
         other = flipped(rot)
         return rot if np.trace(cur.T @ rot) >= np.trace(cur.T @ other) else other
 
-    def configuration(self, pos: np.ndarray, rot: np.ndarray, tries: int = 40, seed: int = 0) -> np.ndarray:
+    def margin(self, q: np.ndarray) -> float:
+        """The smallest distance (rad) from the arm joints ``q`` to their position limits."""
+        return float(np.minimum(q - self.low, self.high - q).min())
+
+    def configuration(
+        self, pos: np.ndarray, rot: np.ndarray, tries: int = 40, seed: int = 0, margin: float = 0.0
+    ) -> np.ndarray:
         """Arm joint positions for the pose, the nearest to the current ones among IK solutions from the current
-        configuration and ``tries`` random ones (both gripper flips): for moves too large to make in a line."""
+        configuration and ``tries`` random ones (both gripper flips): for moves too large to make in a line.
+
+        With ``margin`` > 0 the nearest among the solutions at least ``margin`` rad inside every joint limit is
+        taken when there is one (the random starts go on until one is found), else the nearest of all: a hand that
+        works next to a limit (a wrist turning a knob) leaves a policy imitating it no room to overshoot."""
         rng = np.random.default_rng(seed)
         q_now = self.data.qpos[:7].copy()
-        best, best_cost = None, np.inf
+        best, best_cost, inside, inside_cost = None, np.inf, None, np.inf
         starts = [q_now] + [rng.uniform(self.low, self.high) for _ in range(tries)]
         for i, q0 in enumerate(starts):
-            if best is not None and i >= 8:  # a handful of restarts once one solution is known
-                break
+            if best is not None and i >= 8 and (margin <= 0 or inside is not None):
+                break  # a handful of restarts once one solution is known (and one inside the margin, if asked)
             for target in (rot, flipped(rot)):
                 q = self.solve(pos, target, iters=40, start=q0)
                 self.scratch.qpos[:7] = q
@@ -128,9 +138,11 @@ class ArmIK:
                     cost = np.abs(q - q_now).max()
                     if cost < best_cost:
                         best, best_cost = q, cost
+                    if margin > 0 and cost < inside_cost and self.margin(q) >= margin:
+                        inside, inside_cost = q, cost
         if best is None:
             raise RuntimeError(f"no arm configuration reaches {np.round(pos, 3).tolist()}")
-        return best
+        return inside if inside is not None else best
 
     def solve(self, pos: np.ndarray, rot: np.ndarray, iters: int = 8, start: np.ndarray | None = None) -> np.ndarray:
         """Arm joint positions that put the hand at (``pos``, ``rot``), from the current ones (or ``start``)."""
@@ -188,6 +200,7 @@ class Waypoint:
     max_lin: float = 0.04
     hold: int = 0  # steps to stay once reached (the gripper closing)
     joint: bool = False  # get there in joint space (a configuration found by IK): for the long moves
+    margin: float = 0.0  # with joint: prefer a configuration this far (rad) inside every joint limit
 
 
 def _site(sim: Any, name: str) -> np.ndarray:
@@ -258,7 +271,10 @@ def kettle_plan(sim: Any) -> list[Waypoint]:
 
 
 def burner_plan(sim: Any) -> list[Waypoint]:
-    """Grip the bottom left knob's bar from the front and turn it a little over the task's 0.88 rad."""
+    """Grip the bottom left knob's bar from the front and turn it a little over the task's 0.88 rad.
+
+    The approach is a joint move to a configuration 0.5 rad inside every joint limit: the nearest one, from where the
+    kettle leaves the arm, turns the knob with the wrist (joint 5) at its limit."""
     knob = _site(sim, "knob2_site")
     front = knob + [0, -0.03, 0]  # the fingertips stop short of the knob's disc
     fwd = frame((0, 1, 0), (1, 0, 0))
@@ -267,7 +283,7 @@ def burner_plan(sim: Any) -> list[Waypoint]:
         return rot_axis((0, 1, 0), angle) @ fwd  # the knob turns negative about -y: positive about +y
 
     plan = [
-        Waypoint(lambda: front + [0, -0.06, 0], lambda: fwd, OPEN, tol=0.02, steps=45, joint=True),
+        Waypoint(lambda: front + [0, -0.06, 0], lambda: fwd, OPEN, tol=0.02, steps=45, joint=True, margin=0.5),
         Waypoint(lambda: front, lambda: fwd, OPEN, tol=0.008, steps=12, max_lin=0.03),
         Waypoint(lambda: front, lambda: fwd, CLOSED, tol=1.0, steps=5, hold=5),
     ]
@@ -286,9 +302,10 @@ def light_plan(sim: Any) -> list[Waypoint]:
     return [
         Waypoint(lambda: start + [0, -0.06, 0], lambda: side, CLOSED, tol=0.02, steps=45, joint=True),
         Waypoint(lambda: start, lambda: side, CLOSED, tol=0.01, steps=10, max_lin=0.03),
-        # the lever's joint has friction (1 N m): aim well past the hand so the servo pushes hard enough
-        Waypoint(lambda: start + [-0.10, 0, 0], lambda: side, CLOSED, tol=0.01, steps=14, max_lin=0.08),
-        Waypoint(lambda: start + [-0.10, -0.06, 0], lambda: side, CLOSED, tol=0.02, steps=5),
+        # the lever's joint has friction (1 N m) and the fingers slip along it: aim well past it (0.15 m) so the
+        # servo pushes hard and long enough, also when DART noise slows the push (0.10 m fell short then)
+        Waypoint(lambda: start + [-0.15, 0, 0], lambda: side, CLOSED, tol=0.01, steps=22, max_lin=0.08),
+        Waypoint(lambda: start + [-0.15, -0.06, 0], lambda: side, CLOSED, tol=0.02, steps=5),
     ]
 
 
@@ -300,7 +317,7 @@ def plan_actions(ik: ArmIK, plan: list[Waypoint]) -> Iterator[np.ndarray]:
     waypoint until reached (then ``hold`` steps) or out of steps."""
     for wp in plan:
         held = 0
-        q_goal = ik.configuration(wp.pos(), wp.rot()) if wp.joint else None
+        q_goal = ik.configuration(wp.pos(), wp.rot(), margin=wp.margin) if wp.joint else None
         for _ in range(wp.steps):
             pos, rot = wp.pos(), wp.rot()
             e_p, e_r = ik.errors(pos, rot)

@@ -114,3 +114,37 @@ def test_dart_noise_perturbs_what_runs_and_records_the_experts_actions():
     clean, noisy = expert_episode(100000, max_steps=20), expert_episode(100000, max_steps=20, noise=0.1)
     assert clean["obs"].shape == noisy["obs"].shape and not np.allclose(clean["obs"], noisy["obs"])
     assert np.abs(noisy["action"]).max() <= 1.0  # the expert's own (clipped) actions, not the perturbed ones
+
+
+def test_a_joint_move_with_a_margin_picks_a_configuration_away_from_the_joint_limits():
+    """From where the kettle leaves the arm, the nearest configuration for the burner's approach has the wrist (joint
+    5) next to its limit; asked for a 0.5 rad margin the expert takes another one that reaches the same pose."""
+    import mujoco
+
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import ArmIK, burner_plan
+
+    env = KitchenEnv()
+    env.reset(seed=0)
+    env.sim.data.qpos[:7] = [-1.33, -1.49, 1.47, -1.97, 2.7, 1.41, 2.26]  # the arm after the kettle (seed 0)
+    mujoco.mj_forward(env.sim.model, env.sim.data)
+    ik = ArmIK(env.sim)
+    approach = burner_plan(env.sim)[0]
+    assert approach.joint and approach.margin == 0.5
+    near = ik.configuration(approach.pos(), approach.rot())
+    inside = ik.configuration(approach.pos(), approach.rot(), margin=approach.margin)
+    assert ik.margin(near) < 0.5 <= ik.margin(inside)
+    for q in (near, inside):
+        ik.scratch.qpos[:7] = q
+        mujoco.mj_kinematics(ik.model, ik.scratch)
+        assert np.linalg.norm(ik.scratch.site_xpos[ik.site] - approach.pos()) < 0.005
+    env.close()
+
+
+def test_a_perturbed_expert_still_turns_the_light_on():
+    """Under DART noise the light switch's push is slower; the push aims far enough past the lever (0.15 m) that the
+    lever still reaches its goal (seed 1012 missed it with a 0.10 m aim, with the burner's margin in place)."""
+    from envs.kitchen_expert import expert_episode
+
+    ep = expert_episode(1012, noise=0.1)
+    assert "light switch" in ep["tasks"] and ep["success"]

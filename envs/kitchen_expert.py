@@ -108,7 +108,8 @@ class ArmIK:
         return rot if np.trace(cur.T @ rot) >= np.trace(cur.T @ other) else other
 
     def margin(self, q: np.ndarray) -> float:
-        """The smallest distance (rad) from the arm joints ``q`` to their position limits."""
+        """The smallest distance (rad) from the arm joints ``q`` to the limits the IK keeps to (0.02 rad inside the
+        env's position bounds)."""
         return float(np.minimum(q - self.low, self.high - q).min())
 
     def configuration(

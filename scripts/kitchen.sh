@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The Franka Kitchen checkpoint, end to end (not bundled yet: p4 40% on validation seeds after three stages,
-# the target is 0.80 on the test seeds): 300 scripted-expert demos + 200 DART-perturbed ones (the recorded action stays the expert's, so the demos
-# show recoveries), a ConditionalUnet1D trained in stages (each continues the last with a fresh optimizer and a lower
-# learning rate), then the fp16 copy in checkpoints/kitchen.
+# The Franka Kitchen checkpoint, end to end (not bundled yet: p4 40% on validation seeds after three stages, the
+# target is 0.80 on the test seeds): 300 scripted-expert demos + 200 DART-perturbed ones (the recorded action stays
+# the expert's, so the demos show recoveries), a ConditionalUnet1D trained in stages (each continues the last with
+# a fresh optimizer and a lower learning rate), then the fp16 copy in checkpoints/kitchen.
 # Usage: bash scripts/kitchen.sh   Steps already done are kept. Env: THREADS (training, default 2).
 # The stages stop at their --minutes budgets, so a rerun on another machine stops at other step counts.
 set -euo pipefail

@@ -123,11 +123,13 @@ class ArmIK:
         works next to a limit (a wrist turning a knob) leaves a policy imitating it no room to overshoot."""
         rng = np.random.default_rng(seed)
         q_now = self.data.qpos[:7].copy()
+        # best: the nearest solution; inside: the nearest at least `margin` inside the limits (with margin 0 every
+        # solution, `solve` clipping to the limits, so then the two are the same)
         best, best_cost, inside, inside_cost = None, np.inf, None, np.inf
         starts = [q_now] + [rng.uniform(self.low, self.high) for _ in range(tries)]
         for i, q0 in enumerate(starts):
-            if best is not None and i >= 8 and (margin <= 0 or inside is not None):
-                break  # a handful of restarts once one solution is known (and one inside the margin, if asked)
+            if inside is not None and i >= 8:
+                break  # a handful of restarts once a solution inside the margin is known
             for target in (rot, flipped(rot)):
                 q = self.solve(pos, target, iters=40, start=q0)
                 self.scratch.qpos[:7] = q
@@ -139,7 +141,7 @@ class ArmIK:
                     cost = np.abs(q - q_now).max()
                     if cost < best_cost:
                         best, best_cost = q, cost
-                    if margin > 0 and cost < inside_cost and self.margin(q) >= margin:
+                    if cost < inside_cost and self.margin(q) >= margin:
                         inside, inside_cost = q, cost
         if best is None:
             raise RuntimeError(f"no arm configuration reaches {np.round(pos, 3).tolist()}")

@@ -179,9 +179,17 @@ class ArmIK:
         step_rot = rot if n <= max_rot else rot_axis(e_r, max_rot) @ self.rot
         return self.servo(self.solve(step_pos, step_rot), grip)
 
-    def servo(self, q_star: np.ndarray, grip: float, max_step: float = 1.0) -> np.ndarray:
-        """The env action driving the arm joints toward ``q_star`` (at most ``max_step`` rad per step)."""
-        err = np.clip(q_star - self.data.qpos[:7], -max_step, max_step)
+    def servo(self, q_star: np.ndarray, grip: float, max_step: float = 1.0, line: bool = False) -> np.ndarray:
+        """The env action driving the arm joints toward ``q_star`` (at most ``max_step`` rad per step).
+
+        With ``line`` the joints move together along the straight line to ``q_star`` (the step scaled down as a
+        whole, not clipped joint by joint): no joint runs ahead of the others, so a long move keeps between its two
+        end configurations, well inside the joint limits when they are."""
+        err = q_star - self.data.qpos[:7]
+        if line:
+            err = err * min(1.0, max_step / max(np.abs(err).max(), 1e-9))
+        else:
+            err = np.clip(err, -max_step, max_step)
         # the position actuators (force kp x (target - q)) sag under gravity: aim past the target by the offset
         # that holds the arm there, MuJoCo's bias force over the actuator's gain
         sag = self.data.qfrc_bias[:7] / self.kp
@@ -329,7 +337,7 @@ def plan_actions(ik: ArmIK, plan: list[Waypoint]) -> Iterator[np.ndarray]:
                 if held > wp.hold:
                     break
             if q_goal is not None and np.abs(q_goal - ik.data.qpos[:7]).max() > 0.05:
-                yield ik.servo(q_goal, wp.grip, max_step=STEP_RAD)
+                yield ik.servo(q_goal, wp.grip, max_step=STEP_RAD, line=True)
             else:
                 yield ik.action(pos, rot, wp.grip, wp.max_lin)
 

@@ -148,3 +148,44 @@ def test_a_perturbed_expert_still_turns_the_light_on():
 
     ep = expert_episode(1012, noise=0.1)
     assert "light switch" in ep["tasks"] and ep["success"]
+
+
+def test_a_line_servo_moves_the_joints_together_and_a_clipped_one_does_not():
+    """``servo(line=True)`` scales the whole step down to ``max_step`` (every joint the same fraction of its way);
+    without it each joint is clipped on its own, so the small errors are made up first."""
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import STEP_RAD, ArmIK
+
+    env = KitchenEnv()
+    env.reset(seed=0)
+    ik = ArmIK(env.sim)
+    q = ik.data.qpos[:7].copy()
+    delta = np.array([2.0, 1.0, -0.5, 0.1, 0.0, 0.0, 0.05])
+    sag = ik.data.qfrc_bias[:7] / ik.kp  # the feed-forward both add
+    step = 0.05  # a third of the action's range: the action (step + sag, in units of STEP_RAD) is not clipped at 1
+    line = ik.servo(q + delta, 0.0, max_step=step, line=True)[:7] * STEP_RAD - sag
+    clipped = ik.servo(q + delta, 0.0, max_step=step)[:7] * STEP_RAD - sag
+    np.testing.assert_allclose(line, delta * step / 2.0, atol=1e-6)
+    np.testing.assert_allclose(clipped, np.clip(delta, -step, step), atol=1e-6)
+    env.close()
+
+
+def test_the_experts_swing_to_the_microwave_stays_inside_the_joint_limits():
+    """Between the light switch and the microwave the arm turns its base ~3 rad in one joint move; moving the joints
+    together along the line keeps every joint >= 0.2 rad inside the env's bounds (clipped joint by joint, the wrist
+    ran ahead and joint 6 swung 0.15 rad past its bound in seed 0)."""
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import KitchenExpert
+
+    env = KitchenEnv(terminate_on_success=False)
+    env.reset(seed=0)
+    expert = KitchenExpert(env)
+    bounds = env.sim.robot_env.robot_pos_bound[:7]
+    margins = []
+    for _ in range(200):
+        env.step(expert.act())
+        q = env.sim.data.qpos[:7]
+        margins.append(np.minimum(q - bounds[:, 0], bounds[:, 1] - q).min())
+    assert env.progress()["tasks_completed"] == ["kettle", "bottom burner", "light switch"]
+    assert min(margins[10:]) >= 0.2  # the first steps leave the start posture, 0.09 rad from joint 2's bound
+    env.close()

@@ -183,8 +183,8 @@ class ArmIK:
         """The env action driving the arm joints toward ``q_star`` (at most ``max_step`` rad per step).
 
         With ``line`` the joints move together along the straight line to ``q_star`` (the step scaled down as a
-        whole, not clipped joint by joint): no joint runs ahead of the others, so a long move keeps between its two
-        end configurations, well inside the joint limits when they are."""
+        whole, not clipped joint by joint): no joint runs ahead of the others, so the commanded steps of a long move
+        stay between its two end configurations, inside the joint limits when both ends are."""
         err = q_star - self.data.qpos[:7]
         if line:
             err = err * min(1.0, max_step / max(np.abs(err).max(), 1e-9))

@@ -27,7 +27,9 @@ add_demos data/kitchen.zarr "$DATA" 300 --seed 1000 --noise 0.2
 # 100/95/70/20% on 200000-200019 (stage 3 here: 100/100/60/30%). Session 34's demos (joints clipped one by one) gave
 # stage 3 100/100/90/40% on 200000-200019.
 # Tried and not kept (2026-12-25): a stage 4 (--init stage 3, --steps 4800 --minutes 24 --lr 5e-5; 4,800 steps in
-# 21.2 min, loss 0.0196): DDIM-16 100/98/64/24% on 200000-200099.
+# 21.2 min, loss 0.0196): DDIM-16 100/98/64/24% on 200000-200099. The same stage 4 on 300 more perturbed demos at
+# --noise 0.2 (add_demos "$DATA" data/kitchen_dart2.zarr 300 --seed 1415 --noise 0.2: 300 kept of the 418 seeds
+# 1415-1832, 77,277 steps; 900 demos; 4,800 steps in 21.6 min, loss 0.0241): 100/97/57/12%.
 stage results/kitchen_ckpt "" 15000 50 3e-4
 stage results/kitchen_ckpt2 results/kitchen_ckpt 5500 52 2e-4
 stage results/kitchen_ckpt3 results/kitchen_ckpt2 4800 42 1e-4

@@ -2,9 +2,10 @@
 
 Each of ``--workers`` actors (``--threads`` CPUs each) builds its env and keeps its policy once, and runs episodes
 through the same ``runner.run_episode`` as the process pool, so an episode's record is the same whichever backend
-ran it (timings aside). The driver puts each checkpoint's policy in Ray's object store once (``ray.put``): actors on
-other hosts need no copy of the checkpoint file. Results come back as they finish; the driver writes the episode log
-and returns them sorted by seed, as the local backend does.
+ran it (timings aside). The driver puts each checkpoint's files in Ray's object store once (``ray.put``), as bytes:
+actors on other hosts need no copy of the checkpoint, and the driver never loads the network itself (no torch import,
+which would hold up every command's first episodes by a second or two). Results come back as they finish; the
+driver writes the episode log and returns them sorted by seed, as the local backend does.
 
 Faults: actors restart when their process dies and Ray retries the episode that was running there (``max_restarts``
 and ``max_task_retries`` unlimited), so a killed worker loses and duplicates nothing; an episode that raises comes
@@ -20,6 +21,7 @@ one would keep Ray from using the worker processes it starts ahead of time.
 from __future__ import annotations
 
 import os
+import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
@@ -79,15 +81,15 @@ class _Episodes:
     def pid(self) -> int:
         return os.getpid()
 
-    def run(self, job: tuple, policy: list) -> dict:
+    def run(self, job: tuple, files: list) -> dict:
         import ray
 
         from . import runner
 
         ckpt, seed = job[1], job[3]
         try:
-            if ckpt not in self.loaded:  # the policy from the object store (``policy`` wraps its ref: not resolved)
-                runner.use_policy(ckpt, ray.get(policy[0]))
+            if ckpt not in self.loaded:  # the checkpoint from the object store (``files`` wraps its ref: not resolved)
+                runner.use_policy(ckpt, policy_from_files(ray.get(files[0])))
                 self.loaded.add(ckpt)
             return runner.run_episode(job)
         except Exception as e:  # an episode that raises: its seed and error go back to the driver
@@ -105,11 +107,41 @@ def _actors(ray: Any, workers: int, threads: int) -> list:
     return _STATE["actors"]
 
 
+def checkpoint_files(ckpt: str | Path) -> dict[str, bytes]:
+    """A checkpoint's files by name, as the driver puts them in the object store: our directory's ``config.json``
+    and ``model.safetensors`` (either file's path names the directory too), or an original ``.ckpt``. The bytes, not
+    a loaded policy: the driver then never imports torch or builds the network, seconds that the actors would
+    otherwise wait for at every command's start.
+
+    >>> sorted(checkpoint_files("checkpoints/pusht"))
+    ['config.json', 'model.safetensors']
+    """
+    path = Path(ckpt)
+    if path.name in ("config.json", "model.safetensors"):
+        path = path.parent
+    if not path.is_dir():
+        return {path.name: path.read_bytes()}
+    return {name: (path / name).read_bytes() for name in ("config.json", "model.safetensors")}
+
+
+def policy_from_files(files: dict[str, bytes]) -> Any:
+    """The policy that ``load_policy`` makes of a checkpoint's files (``checkpoint_files``), written to a
+    temporary folder for the load and removed after it.
+
+    >>> policy_from_files(checkpoint_files("checkpoints/pusht")).config["env"]
+    'pusht'
+    """
+    from checkpoints import load_policy
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, data in files.items():
+            (Path(tmp) / name).write_bytes(data)
+        return load_policy(Path(tmp) if "config.json" in files else Path(tmp) / next(iter(files)))
+
+
 def _policy_ref(ray: Any, ckpt: str) -> Any:
     if ckpt not in _STATE["policies"]:
-        from checkpoints import load_policy
-
-        _STATE["policies"][ckpt] = ray.put(load_policy(ckpt))
+        _STATE["policies"][ckpt] = ray.put(checkpoint_files(ckpt))
     return _STATE["policies"][ckpt]
 
 
@@ -144,4 +176,4 @@ def actor_pids() -> list[int]:
     return ray.get([a.pid.remote() for a in _STATE["actors"] or []])
 
 
-__all__ = ["EpisodeError", "actor_pids", "run_jobs", "start"]
+__all__ = ["EpisodeError", "actor_pids", "checkpoint_files", "policy_from_files", "run_jobs", "start"]

@@ -157,3 +157,13 @@ def test_eval_and_convert_end_to_end(tmp_path, policy):
     x, t, c = torch.randn(2, 16, 2), torch.tensor([3, 50]), torch.randn(2, 2, 20)
     with torch.no_grad():
         assert torch.equal(again.predict_noise(c, x, t), policy.predict_noise(c, x, t))
+
+
+def test_a_ray_actor_loads_the_file_the_driver_put_as_bytes(policy):
+    from falcon_cli.ray_backend import checkpoint_files, policy_from_files
+
+    files = checkpoint_files(CKPT)
+    assert list(files) == [CKPT.name]
+    theirs = policy_from_files(files)
+    ours, got = policy.net.state_dict(), theirs.net.state_dict()
+    assert theirs.config == policy.config and all(torch.equal(got[k], ours[k]) for k in ours)

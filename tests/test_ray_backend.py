@@ -10,9 +10,10 @@ import threading
 import time
 
 import pytest
+import torch
 from typer.testing import CliRunner
 
-from checkpoints import bundled
+from checkpoints import bundled, load_policy
 from falcon_cli import ray_backend, runner
 from falcon_cli.main import app
 from falcon_cli.runner import RunSpec, run_arm
@@ -123,3 +124,13 @@ def test_an_address_with_no_instance_or_no_token_is_a_one_line_error(monkeypatch
     assert result.exit_code == 2 and "Traceback" not in result.output
     words = " ".join(result.output.replace("│", " ").split())
     assert "--address auto: Token authentication is enabled on this client, but it has no token" in words
+
+
+@pytest.mark.parametrize("where", [CKPT, f"{CKPT}/config.json"])
+def test_the_actors_load_the_checkpoint_the_driver_put_as_bytes(where):
+    files = ray_backend.checkpoint_files(where)
+    assert sorted(files) == ["config.json", "model.safetensors"]
+    mine, theirs = load_policy(CKPT), ray_backend.policy_from_files(files)
+    assert theirs.config == mine.config
+    ours, got = mine.net.state_dict(), theirs.net.state_dict()
+    assert list(got) == list(ours) and all(torch.equal(got[k], ours[k]) for k in ours)

@@ -3,9 +3,9 @@
 Each of ``--workers`` actors (``--threads`` CPUs each) builds its env and keeps its policy once, and runs episodes
 through the same ``runner.run_episode`` as the process pool, so an episode's record is the same whichever backend
 ran it (timings aside). The driver puts each checkpoint's files in Ray's object store once (``ray.put``), as bytes:
-actors on other hosts need no copy of the checkpoint, and the driver never loads the network itself (no torch import,
-which would hold up every command's first episodes by a second or two). Results come back as they finish; the
-driver writes the episode log and returns them sorted by seed, as the local backend does.
+actors on other hosts need no copy of the checkpoint, and each loads it with ``load_policy`` as the local backend's
+workers do (no pickled network object passes through the object store). Results come back as they finish; the driver
+writes the episode log and returns them sorted by seed, as the local backend does.
 
 Faults: actors restart when their process dies and Ray retries the episode that was running there (``max_restarts``
 and ``max_task_retries`` unlimited), so a killed worker loses and duplicates nothing; an episode that raises comes
@@ -110,8 +110,8 @@ def _actors(ray: Any, workers: int, threads: int) -> list:
 def checkpoint_files(ckpt: str | Path) -> dict[str, bytes]:
     """A checkpoint's files by name, as the driver puts them in the object store: our directory's ``config.json``
     and ``model.safetensors`` (either file's path names the directory too), or an original ``.ckpt``. The bytes, not
-    a loaded policy: the driver then never imports torch or builds the network, seconds that the actors would
-    otherwise wait for at every command's start.
+    a loaded policy: no pickled network goes through the object store, and the driver does not load the checkpoint
+    a second time to put it there (a second or more when it has not imported torch yet).
 
     >>> sorted(checkpoint_files("checkpoints/pusht"))
     ['config.json', 'model.safetensors']

@@ -278,7 +278,7 @@ def eval_command(
 ) -> None:
     """Evaluate a checkpoint on an env: mean score, success with 95% CI, NFE (denoise, scoring, total), speedup,
     decision latency, memory; --compare runs plain and Falcon side by side."""
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     values = locals()
     opts = EvalOptions(**{f.name: values[f.name] for f in fields(EvalOptions)})
     if env == "metaworld" and all_tasks:

@@ -77,6 +77,11 @@ class _Episodes:
         for key, value in env_vars.items():
             os.environ.setdefault(key, value)  # a value the worker's host sets itself wins
         self.loaded: set[str] = set()
+        import torch  # noqa: F401  (what the first episode would import, while the driver is still preparing)
+
+        import envs  # noqa: F401
+
+        from . import runner  # noqa: F401
 
     def pid(self) -> int:
         return os.getpid()
@@ -139,6 +144,13 @@ def policy_from_files(files: dict[str, bytes]) -> Any:
         return load_policy(Path(tmp) if "config.json" in files else Path(tmp) / next(iter(files)))
 
 
+def prepare(workers: int, threads: int, address: str | None = None) -> None:
+    """Connect to Ray and make the ``workers`` actors now (``runner.use_backend`` calls it at a command's start):
+    Ray starts their processes, which import torch and the envs, while the driver loads and checks the checkpoint;
+    ``run_jobs`` then finds them made."""
+    _actors(start(address, threads), workers, threads)
+
+
 def _policy_ref(ray: Any, ckpt: str) -> Any:
     if ckpt not in _STATE["policies"]:
         _STATE["policies"][ckpt] = ray.put(checkpoint_files(ckpt))
@@ -176,4 +188,4 @@ def actor_pids() -> list[int]:
     return ray.get([a.pid.remote() for a in _STATE["actors"] or []])
 
 
-__all__ = ["EpisodeError", "actor_pids", "checkpoint_files", "policy_from_files", "run_jobs", "start"]
+__all__ = ["EpisodeError", "actor_pids", "checkpoint_files", "policy_from_files", "prepare", "run_jobs", "start"]

@@ -122,9 +122,22 @@ BACKENDS = ("local", "ray")
 BACKEND: dict[str, str | None] = {"name": "local", "address": None}  # set once per command by ``use_backend``
 
 
-def use_backend(name: str = "local", address: str | None = None) -> None:
+def resolve_threads(workers: int, threads: int | None) -> int:
+    """``--threads`` if given, else this machine's cores shared out over the ``workers`` (at least 1 each).
+
+    >>> resolve_threads(2, 3), resolve_threads(10**6, None)
+    (3, 1)
+    """
+    return threads or max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def use_backend(
+    name: str = "local", address: str | None = None, workers: int | None = None, threads: int | None = None
+) -> None:
     """Where this command's episodes run: ``local`` (a process pool here) or ``ray`` (actors on a Ray instance at
-    ``address``, default ``RAY_ADDRESS`` or a local one). A one-line error for anything else.
+    ``address``, default ``RAY_ADDRESS`` or a local one). A one-line error for anything else. Given ``workers``
+    (and ``threads``), Ray's actors are made now, at the command's start: their processes start while the command
+    loads and checks its checkpoint, instead of after it.
 
     >>> use_backend("local"); BACKEND["name"]
     'local'
@@ -138,6 +151,10 @@ def use_backend(name: str = "local", address: str | None = None) -> None:
 
         raise typer.BadParameter("--address is for --backend ray")
     BACKEND.update(name=name, address=address)
+    if name == "ray" and workers is not None:
+        from .ray_backend import prepare
+
+        prepare(workers, resolve_threads(workers, threads), address)
 
 
 _REPORTED: set[tuple[str, int]] = set()
@@ -317,7 +334,7 @@ def run_arm(
             _REPORTED.add((str(log), bad))
             console.print(f"{log}: skipped {bad} unreadable line(s) (cut by an interruption, or not an episode record)")
     todo = [s for s in seeds if s not in done]
-    threads = threads or max(1, (os.cpu_count() or 1) // max(1, workers))
+    threads = resolve_threads(workers, threads)
     jobs = [(env_name, ckpt, spec.__dict__, s, threads, video) for s in todo]
     task_id = progress.add_task(spec.label, total=len(seeds), completed=len(done)) if progress else None
     fh = log.open("a") if log is not None else None

@@ -134,3 +134,17 @@ def test_the_actors_load_the_checkpoint_the_driver_put_as_bytes(where):
     assert theirs.config == mine.config
     ours, got = mine.net.state_dict(), theirs.net.state_dict()
     assert list(got) == list(ours) and all(torch.equal(got[k], ours[k]) for k in ours)
+
+
+def test_the_actors_are_made_when_the_command_starts_and_then_reused(tmp_path):
+    for actor in ray_backend._STATE["actors"] or []:  # none left from the tests before
+        ray.kill(actor)
+    ray_backend._STATE.update(actors=None, key=None)
+    runner.use_backend("ray", None, 2, 1)  # what a command does first: the actors exist before any episode runs
+    try:
+        made = ray_backend.actor_pids()
+        assert len(made) == 2
+        _run(SPEC, SEEDS[:2], tmp_path / "early.jsonl")
+        assert ray_backend.actor_pids() == made  # the episodes ran on those actors, not on new ones
+    finally:
+        runner.use_backend("local")

@@ -43,7 +43,7 @@ def ablate(
     ),
 ) -> None:
     """Score and NFE speedup against one Falcon parameter (the paper's ablations), or adaptive vs fixed starts."""
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     from checkpoints import bundled
 
     if param not in ABLATE_PARAMS:

@@ -348,7 +348,7 @@ def frontier(
     ] = ",".join(f"{s}-{n}" for s, n in FALCON_BASES),
 ) -> None:
     """Success against compute per env step for every plain, Falcon and warm-start configuration; verdicts."""
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     from checkpoints import bundled
 
     from .plots import plot_frontier

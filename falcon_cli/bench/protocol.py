@@ -89,7 +89,7 @@ def protocol(
     ),
 ) -> None:
     """The recommended Falcon arm in our protocol and the paper's, on the same seeds, beside the paper's speedup."""
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     from checkpoints import bundled
 
     from .report import protocol_markdown, upsert_block

@@ -173,7 +173,7 @@ def quality(
     ),
 ) -> None:
     """Plain and Falcon (same parameters) on every checkpoint of a training ladder: reuse and speedup vs training."""
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     from checkpoints import bundled
 
     if len(ckpt) < 2:

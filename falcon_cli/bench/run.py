@@ -108,7 +108,7 @@ def run(
     fresh: bool = typer.Option(False, help="Delete earlier episode logs instead of resuming from them."),
 ) -> None:
     """Five arms per env and solver (plain, Falcon, Falcon shift, equal-NFE, warm start); resumable."""
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     import torch
 
     from checkpoints import bundled

@@ -92,7 +92,7 @@ def tune(
     """Find the fastest sampler configuration (plain or Falcon) that keeps the reference's success."""
     from ..runner import use_backend
 
-    use_backend(backend, address)
+    use_backend(backend, address, workers, threads)
     from checkpoints import checkpoint_digest
 
     from ..bench.arms import smoke_extra

@@ -9,8 +9,9 @@ slopes, (20-episode wall - 2-episode wall) / 18, against the pool's. Runs vary b
 is repeated (`--repeats`, default 3) with the three ways in a rotating order (drift shared out), and the summary gives
 per way the medians of the wall-clock, of the ratio to the pool run of the same repeat (median, lowest, highest) and
 of the two costs. Writes benchmarks/backend_speed.json: each command's wall-clock, episodes per minute, whether the
-runs hold the same episodes (timings aside), and that summary.
-Usage: .venv/bin/python scripts/backend_speed.py [--smoke] [--repeats N]   (run it with nothing else on the machine)
+runs hold the same episodes (timings aside), and that summary; `--env lift` (or pusht) runs that case alone, into
+benchmarks/backend_speed_lift.json (more repeats of the short case in the same time).
+Usage: .venv/bin/python scripts/backend_speed.py [--smoke] [--repeats N] [--env E]   (with nothing else running)
 """
 
 from __future__ import annotations
@@ -68,7 +69,12 @@ def main() -> None:
     out = Path("results/backend")
     out.mkdir(parents=True, exist_ok=True)
     rows, summary_rows = [], []
-    for env, opts in CASES:
+    only = sys.argv[sys.argv.index("--env") + 1] if "--env" in sys.argv else None
+    cases = [c for c in CASES if only in (None, c[0])]
+    if not cases:
+        print(f"--env must be one of {', '.join(c[0] for c in CASES)}, got {only!r}", file=sys.stderr)
+        sys.exit(2)
+    for env, opts in cases:
         walls: dict[str, list[float]] = {b: [] for b in BACKENDS}
         ratios: dict[str, list[float]] = {b: [] for b in BACKENDS[1:]}
         per_command: dict[str, list[float]] = {b: [] for b in BACKENDS[1:]}
@@ -127,8 +133,9 @@ def main() -> None:
             "summary": summary_rows,
             "rows": rows,
         }
-        Path("benchmarks/backend_speed.json").write_text(json.dumps(summary, indent=1) + "\n")
-        print("wrote benchmarks/backend_speed.json")
+        dest = Path("benchmarks/backend_speed.json" if only is None else f"benchmarks/backend_speed_{only}.json")
+        dest.write_text(json.dumps(summary, indent=1) + "\n")
+        print(f"wrote {dest}")
 
 
 if __name__ == "__main__":

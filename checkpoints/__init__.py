@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import tempfile
 from functools import lru_cache
 from pathlib import Path
 
 from .policy import CheckpointError, DiffusionPolicy, load_our_policy, save_policy
 
 BUNDLED = Path(__file__).parent
+OUR_FILES = ("config.json", "model.safetensors")  # our format: a directory of these two
 SAMPLER_KEYS = ("falcon", "tuning")  # config.json's sampler recommendations: not part of the checkpoint's identity
 
 
@@ -26,7 +28,7 @@ def load_policy(path: str | Path) -> DiffusionPolicy:
     path = Path(path)
     if not path.exists():
         raise CheckpointError(f"checkpoint not found: {path}")
-    if path.is_file() and path.name not in ("config.json", "model.safetensors"):
+    if path.is_file() and path.name not in OUR_FILES:
         from .dp_loader import load_dp_policy
 
         return load_dp_policy(path)
@@ -43,7 +45,7 @@ def checkpoint_digest(path: str | Path) -> str:
     16
     """
     p = Path(path).resolve()
-    files = [p / n for n in ("config.json", "model.safetensors") if (p / n).is_file()] if p.is_dir() else [p]
+    files = [p / n for n in OUR_FILES if (p / n).is_file()] if p.is_dir() else [p]
     if not files or not all(f.is_file() for f in files):
         raise CheckpointError(f"checkpoint not found: {path}")
     return _digest(tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files))
@@ -64,9 +66,48 @@ def _digest(files: tuple[tuple[str, int, int], ...]) -> str:
     return h.hexdigest()[:16]
 
 
+def checkpoint_files(ckpt: str | Path) -> dict[str, bytes]:
+    """A checkpoint's files by name: our directory's ``config.json`` and ``model.safetensors`` (either file's path
+    names the directory too), or an original ``.ckpt``. What ``--backend ray``'s driver puts in the object store:
+    bytes, not a loaded policy, so no pickled network goes through it and the driver does not load the checkpoint a
+    second time to put it there (a second or more when it has not imported torch yet).
+
+    >>> sorted(checkpoint_files("checkpoints/pusht"))
+    ['config.json', 'model.safetensors']
+    """
+    path = Path(ckpt)
+    if path.name in OUR_FILES:
+        path = path.parent
+    if not path.is_dir():
+        return {path.name: path.read_bytes()}
+    return {name: (path / name).read_bytes() for name in OUR_FILES}
+
+
+def policy_from_files(files: dict[str, bytes]) -> DiffusionPolicy:
+    """The policy that ``load_policy`` makes of a checkpoint's files (``checkpoint_files``), written to a
+    temporary folder for the load and removed after it.
+
+    >>> policy_from_files(checkpoint_files("checkpoints/pusht")).config["env"]
+    'pusht'
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, data in files.items():
+            (Path(tmp) / name).write_bytes(data)
+        return load_policy(Path(tmp) if "config.json" in files else Path(tmp) / next(iter(files)))
+
+
 def bundled(env: str) -> Path:
     """Path of the checkpoint bundled for ``env``."""
     return BUNDLED / env
 
 
-__all__ = ["CheckpointError", "DiffusionPolicy", "bundled", "checkpoint_digest", "load_policy", "save_policy"]
+__all__ = [
+    "CheckpointError",
+    "DiffusionPolicy",
+    "bundled",
+    "checkpoint_digest",
+    "checkpoint_files",
+    "load_policy",
+    "policy_from_files",
+    "save_policy",
+]

@@ -21,10 +21,11 @@ one would keep Ray from using the worker processes it starts ahead of time.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+from checkpoints import checkpoint_files, policy_from_files
 
 _STATE: dict[str, Any] = {"actors": None, "key": None, "policies": {}}
 
@@ -112,38 +113,6 @@ def _actors(ray: Any, workers: int, threads: int) -> list:
     return _STATE["actors"]
 
 
-def checkpoint_files(ckpt: str | Path) -> dict[str, bytes]:
-    """A checkpoint's files by name, as the driver puts them in the object store: our directory's ``config.json``
-    and ``model.safetensors`` (either file's path names the directory too), or an original ``.ckpt``. The bytes, not
-    a loaded policy: no pickled network goes through the object store, and the driver does not load the checkpoint
-    a second time to put it there (a second or more when it has not imported torch yet).
-
-    >>> sorted(checkpoint_files("checkpoints/pusht"))
-    ['config.json', 'model.safetensors']
-    """
-    path = Path(ckpt)
-    if path.name in ("config.json", "model.safetensors"):
-        path = path.parent
-    if not path.is_dir():
-        return {path.name: path.read_bytes()}
-    return {name: (path / name).read_bytes() for name in ("config.json", "model.safetensors")}
-
-
-def policy_from_files(files: dict[str, bytes]) -> Any:
-    """The policy that ``load_policy`` makes of a checkpoint's files (``checkpoint_files``), written to a
-    temporary folder for the load and removed after it.
-
-    >>> policy_from_files(checkpoint_files("checkpoints/pusht")).config["env"]
-    'pusht'
-    """
-    from checkpoints import load_policy
-
-    with tempfile.TemporaryDirectory() as tmp:
-        for name, data in files.items():
-            (Path(tmp) / name).write_bytes(data)
-        return load_policy(Path(tmp) if "config.json" in files else Path(tmp) / next(iter(files)))
-
-
 def prepare(workers: int, threads: int, address: str | None = None) -> None:
     """Connect to Ray and make the ``workers`` actors now (``runner.use_backend`` calls it at a command's start):
     Ray starts their processes, which import torch and the envs, while the driver loads and checks the checkpoint;
@@ -188,4 +157,4 @@ def actor_pids() -> list[int]:
     return ray.get([a.pid.remote() for a in _STATE["actors"] or []])
 
 
-__all__ = ["EpisodeError", "actor_pids", "checkpoint_files", "policy_from_files", "prepare", "run_jobs", "start"]
+__all__ = ["EpisodeError", "actor_pids", "prepare", "run_jobs", "start"]

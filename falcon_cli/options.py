@@ -30,7 +30,20 @@ Steps = Annotated[
     int | None,
     typer.Option(min=1, help="Inference steps (default: every train step, 100, for DDPM; 16 for DDIM / DPM-Solver++)."),
 ]
-Ckpt = Annotated[Path | None, typer.Option(help="Checkpoint (default: the bundled one).")]
+
+
+def _existing_ckpt(path: Path | None) -> Path | None:
+    """A ``--ckpt`` that does not exist ends the command as it is parsed (one line, exit 2): before ``--backend ray``
+    starts or joins Ray, which would take seconds before the same error."""
+    if path is not None and not path.exists():
+        from .ui import console
+
+        console.print(f"[bold red]error:[/] checkpoint not found: {path}")
+        raise typer.Exit(code=2)
+    return path
+
+
+Ckpt = Annotated[Path | None, typer.Option(callback=_existing_ckpt, help="Checkpoint (default: the bundled one).")]
 Episodes = Annotated[int, typer.Option(min=1, help="Episodes, on consecutive seeds from --seed.")]
 Seed = Annotated[int, typer.Option(min=0, help=f"First seed (test seeds start at {TEST_SEED_START}).")]
 Workers = Annotated[int, typer.Option(min=1, help="Episodes run in parallel (processes).")]

@@ -266,6 +266,20 @@ def test_the_cli_refuses_a_hostile_checkpoint_with_exit_code_2(tmp_path):
     assert words in _fails(["eval", "pusht", "--ckpt", str(path), "--episodes", "1", *FAST]).replace("\n", " ")
 
 
+@pytest.mark.parametrize("command", ["eval", "tune"])
+def test_a_missing_checkpoint_is_refused_before_ray_is_started(tmp_path, monkeypatch, command):
+    """A mistyped --ckpt stops while the options are parsed: with --backend ray no actor is made (which would start
+    or join Ray first, seconds before the same one-line error)."""
+    from falcon_cli import ray_backend
+
+    made = []
+    monkeypatch.setattr(ray_backend, "prepare", lambda *args: made.append(args))
+    missing = tmp_path / "no_such_ckpt"
+    out = _fails([command, "lift", "--ckpt", str(missing), "--backend", "ray", "--workers", "1"])
+    assert "checkpoint not found" in out and str(missing) in out.replace(" ", ""), out  # Rich may fold the path
+    assert made == []
+
+
 # ------------------------------------------------------------------ our checkpoint format: config vs weights
 def _edited(tmp, edit):
     """A copy of the bundled PushT checkpoint with ``edit(config)`` applied."""

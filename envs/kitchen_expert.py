@@ -26,6 +26,7 @@ from .kitchen import ACTION_RAD_PER_S, CONTROL_HZ, MAX_STEPS, KitchenEnv
 
 STEP_RAD = ACTION_RAD_PER_S / CONTROL_HZ  # the joint travel an action of 1 asks for in one step (0.16 rad)
 OPEN, CLOSED = 1.0, -1.0
+PULL_TO = -1.0  # the microwave door angle (rad) the pull aims at; the task's goal is -0.75
 REST = np.array([0.0, -1.1, 0.0, -2.4, 0.0, 1.6, 0.8])  # a comfortable arm posture for the null-space term
 
 
@@ -248,12 +249,14 @@ def microwave_plan(sim: Any) -> list[Waypoint]:
         Waypoint(at(0.0, 0.0), lambda: grip_rot(0.0), OPEN, tol=0.008, steps=15, max_lin=0.03),
         Waypoint(at(0.0, 0.0), lambda: grip_rot(0.0), CLOSED, tol=1.0, steps=6, hold=6),
     ]
-    for angle in np.linspace(-0.14, -0.7, 5):  # the hand turns with the door by half: the round bar turns in it
-        plan.append(
-            Waypoint(at(angle, 0.0), lambda a=angle: grip_rot(0.5 * a), CLOSED, tol=0.015, steps=8, max_lin=0.04)
-        )
-    plan.append(Waypoint(at(-0.7, 0.0), lambda: grip_rot(-0.35), OPEN, tol=1.0, steps=2, hold=2))
-    plan.append(Waypoint(at(-0.7, 0.08), lambda: grip_rot(-0.35), OPEN, tol=0.03, steps=5))
+    # the hand follows the handle's arc but keeps its orientation (the round bar turns in the closed fingers): a hand
+    # turning with the door runs the wrist (joint 6) into its lower limit near -0.58 rad, where the bar slips out, 0.17
+    # rad short of the task's -0.75 (done within 0.3 of it: the demos had no margin). Aimed at -1.0, the door ends
+    # near -0.88.
+    for angle in np.linspace(-0.14, PULL_TO, 7):
+        plan.append(Waypoint(at(angle, 0.0), lambda: grip_rot(0.0), CLOSED, tol=0.015, steps=8, max_lin=0.04))
+    plan.append(Waypoint(at(PULL_TO, 0.0), lambda: grip_rot(0.0), OPEN, tol=1.0, steps=2, hold=2))
+    plan.append(Waypoint(at(PULL_TO, 0.08), lambda: grip_rot(0.0), OPEN, tol=0.03, steps=5))
     return plan
 
 

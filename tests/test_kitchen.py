@@ -189,3 +189,28 @@ def test_the_experts_swing_to_the_microwave_stays_inside_the_joint_limits():
     assert env.progress()["tasks_completed"] == ["kettle", "bottom burner", "light switch"]
     assert min(margins[10:]) >= 0.2  # the first steps leave the start posture, 0.09 rad from joint 2's bound
     env.close()
+
+
+def test_the_experts_pull_opens_the_microwave_well_past_its_goal():
+    """The hand keeps its orientation along the handle's arc (turning it with the door ran the wrist into joint 6's
+    bound at about -0.58 rad, where the bar slipped out: the door stopped 0.17 rad short of the goal, inside the
+    task's 0.3 only just), so the door opens to within 0.05 of the goal or past it (aimed at -1.0, it stops near -0.88,
+    well inside 0.3), clean and under DART noise (seed 1016 was a perturbed demo that missed the microwave before)."""
+    import mujoco
+
+    from envs.demo_recorder import Perturbed
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import KitchenExpert
+
+    for seed, noise in ((0, 0.0), (1016, 0.2)):
+        kitchen = KitchenEnv(terminate_on_success=False)
+        env = Perturbed(kitchen, noise, 0.3, seed) if noise else kitchen
+        env.reset(seed=seed)
+        expert = KitchenExpert(kitchen)
+        sim = kitchen.sim
+        door = sim.model.jnt_qposadr[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "microwave")]
+        for _ in range(280):
+            env.step(expert.act())
+        assert kitchen.progress()["is_success"], (seed, kitchen.progress())
+        assert -1.05 < sim.data.qpos[door] < -0.7, (seed, sim.data.qpos[door])
+        env.close()

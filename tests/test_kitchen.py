@@ -214,3 +214,25 @@ def test_the_experts_pull_opens_the_microwave_well_past_its_goal():
         assert kitchen.progress()["is_success"], (seed, kitchen.progress())
         assert -1.05 < sim.data.qpos[door] < -0.7, (seed, sim.data.qpos[door])
         env.close()
+
+
+def test_the_microwave_trace_finds_the_grasp_and_sorts_the_misses():
+    """``scripts/kitchen_trace.py``: an episode of the in-training checkpoint (DDIM-16, seed 200001: it does the
+    light switch, then closes the gripper at the microwave) gives its tasks and the grasp; the classification's
+    examples run."""
+    import doctest
+    import importlib.util as iu
+    from pathlib import Path
+
+    from checkpoints import bundled
+
+    path = Path(__file__).parents[1] / "scripts" / "kitchen_trace.py"
+    spec = iu.spec_from_file_location("kitchen_trace", path)
+    probe = iu.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    assert doctest.testmod(probe).failed == 0
+    row = probe.trace((str(bundled("kitchen") / "in_training"), 200001, "ddim", 16))
+    assert row["seed"] == 200001 and "light switch" in row["tasks"], row
+    grasp = row["grasp"]
+    assert grasp is not None and len(grasp["offset"]) == 3 and 0 < grasp["step"] < 280, row
+    assert probe.classify(grasp) in {"no swing", "off the handle", "on the handle"}

@@ -1,0 +1,113 @@
+"""Where a Kitchen policy misses the microwave: the hand, in the handle's frame, when it closes the gripper for it.
+
+For each episode (the policy plain; env and sampler seeded with the episode's seed, as `falcon eval` does) the first
+open-to-close of the gripper after the light switch is done is the microwave grasp. The hand's offset from the handle
+then, along the closed door's outward normal (+ = in front of the handle), its tangent and the vertical, and the base
+joint (the arm swings it from about -0.7 at the light switch to about +1.4 at the microwave) sort a miss into: no
+swing (closed with the base still on the light switch's side), off the handle (more than 3 cm from it), or on the
+handle (within 3 cm: the grasp or the pull failed). The episodes run on past the last task to 280 steps.
+
+Usage: .venv/bin/python scripts/kitchen_trace.py --ckpt checkpoints/kitchen/in_training --seed 200000 --episodes 40
+       [--solver ddim --steps 16] [--workers 2] [--json results/kitchen_trace.jsonl]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+NORMAL = np.array([0.3, -0.96, 0.0]) / np.linalg.norm([0.3, -0.96, 0.0])  # the closed door's outward normal
+TANGENT = np.array([-NORMAL[1], NORMAL[0], 0.0])
+ON_HANDLE_M = 0.03
+
+
+def classify(grasp: dict | None) -> str:
+    """A microwave miss's kind from its grasp record (``None``: the gripper never closed after the light switch).
+
+    >>> classify({"base": -0.7, "offset": [0.0, 0.0, 0.0]}), classify({"base": 1.4, "offset": [0.06, 0.0, -0.08]})
+    ('no swing', 'off the handle')
+    >>> classify({"base": 1.4, "offset": [0.01, 0.0, -0.02]}), classify(None)
+    ('on the handle', 'no close')
+    """
+    if grasp is None:
+        return "no close"
+    if grasp["base"] < 0.5:
+        return "no swing"
+    return "on the handle" if np.linalg.norm(grasp["offset"]) <= ON_HANDLE_M else "off the handle"
+
+
+def trace(job: tuple[str, int, str, int]) -> dict:
+    """One episode: its tasks and the microwave grasp (time, offset [normal, tangent, z] in m, base joint)."""
+    ckpt, seed, solver, steps = job
+    import mujoco
+    import torch
+
+    torch.set_num_threads(1)
+    from checkpoints import load_policy
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import _site
+    from wrappers import FalconActionChunkWrapper
+
+    env = KitchenEnv(terminate_on_success=False)
+    obs, info = env.reset(seed=seed)
+    agent = FalconActionChunkWrapper(load_policy(ckpt), solver, steps, falcon=None, seed=seed)
+    agent.reset(seed=seed)
+    sim = env.sim
+    site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "end_effector")
+    prev, grasp = None, None
+    for t in range(280):
+        action = agent.act(obs)
+        obs, _, _, _, info = env.step(action)
+        if grasp is None and prev is not None and prev > 0 > action[7] and "light switch" in info["tasks_completed"]:
+            v = sim.data.site_xpos[site] - _site(sim, "microhandle_site")
+            offset = [round(float(v @ NORMAL), 3), round(float(v @ TANGENT), 3), round(float(v[2]), 3)]
+            grasp = {"step": t, "offset": offset, "base": round(float(sim.data.qpos[0]), 2)}
+        prev = float(action[7])
+    env.close()
+    return {"seed": seed, "tasks": info["tasks_completed"], "grasp": grasp}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ckpt", required=True)
+    parser.add_argument("--seed", type=int, default=200000)
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--solver", default="ddim")
+    parser.add_argument("--steps", type=int, default=16)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", type=Path, default=None, help="Write one line per episode here.")
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or args.workers < 1:
+        parser.error(f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}")
+    if not Path(args.ckpt).exists():
+        parser.error(f"checkpoint not found: {args.ckpt}")
+    jobs = [(args.ckpt, s, args.solver, args.steps) for s in range(args.seed, args.seed + args.episodes)]
+    with get_context("spawn").Pool(args.workers) as pool:
+        rows = pool.map(trace, jobs)
+    if args.json:
+        args.json.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    reached = [r for r in rows if "light switch" in r["tasks"]]
+    misses = [r for r in reached if "microwave" not in r["tasks"]]
+    kinds = Counter(classify(r["grasp"]) for r in misses)
+    print(f"{len(rows)} episodes, {len(reached)} with the light switch done, {len(misses)} of them miss the microwave")
+    for kind in ("no swing", "off the handle", "on the handle", "no close"):
+        print(f"  {kind}: {kinds.get(kind, 0)}")
+    off = [r for r in misses if classify(r["grasp"]) == "off the handle"]
+    done = [r for r in reached if "microwave" in r["tasks"] and r["grasp"]]
+    for name, group in (("misses off the handle", off), ("microwave done", done)):
+        if group:
+            med = np.median([r["grasp"]["offset"] for r in group], axis=0).round(3).tolist()
+            print(f"  {name}: median offset (normal, tangent, z) {med} m over {len(group)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -45,7 +45,7 @@ def classify(grasp: dict | None) -> str:
 
 
 def trace(job: tuple[str, int, str, int]) -> dict:
-    """One episode: its tasks and the microwave grasp (time, offset [normal, tangent, z] in m, base joint)."""
+    """One episode: its tasks and the microwave grasp (step, offset [normal, tangent, z] in m, the arm's joints)."""
     ckpt, seed, solver, steps = job
     import mujoco
     import torch
@@ -69,7 +69,8 @@ def trace(job: tuple[str, int, str, int]) -> dict:
         if grasp is None and prev is not None and prev > 0 > action[7] and "light switch" in info["tasks_completed"]:
             v = sim.data.site_xpos[site] - _site(sim, "microhandle_site")
             offset = [round(float(v @ NORMAL), 3), round(float(v @ TANGENT), 3), round(float(v[2]), 3)]
-            grasp = {"step": t, "offset": offset, "base": round(float(sim.data.qpos[0]), 2)}
+            joints = [round(float(q), 3) for q in sim.data.qpos[:7]]
+            grasp = {"step": t, "offset": offset, "base": joints[0], "joints": joints}
         prev = float(action[7])
     env.close()
     return {"seed": seed, "tasks": info["tasks_completed"], "grasp": grasp}
@@ -105,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, group in (("misses off the handle", off), ("microwave done", done)):
         if group:
             med = np.median([r["grasp"]["offset"] for r in group], axis=0).round(3).tolist()
-            print(f"  {name}: median offset (normal, tangent, z) {med} m over {len(group)}")
+            joints = np.median([r["grasp"]["joints"] for r in group], axis=0).round(2).tolist()
+            print(f"  {name} ({len(group)}): median offset (normal, tangent, z) {med} m, arm joints 1-7 {joints} rad")
     return 0
 
 

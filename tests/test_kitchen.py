@@ -234,5 +234,7 @@ def test_the_microwave_trace_finds_the_grasp_and_sorts_the_misses():
     row = probe.trace((str(bundled("kitchen") / "in_training"), 200001, "ddim", 16))
     assert row["seed"] == 200001 and "light switch" in row["tasks"], row
     grasp = row["grasp"]
-    assert grasp is not None and len(grasp["offset"]) == 3 and 0 < grasp["step"] < 280, row
+    assert grasp is not None and len(grasp["offset"]) == 3 and len(grasp["joints"]) == 7 and 0 < grasp["step"] < 280, (
+        row
+    )
     assert probe.classify(grasp) in {"no swing", "off the handle", "on the handle"}

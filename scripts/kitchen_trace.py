@@ -8,7 +8,7 @@ swing (closed with the base still on the light switch's side), off the handle (m
 handle (within 3 cm: the grasp or the pull failed). The episodes run on past the last task to 280 steps.
 
 Usage: .venv/bin/python scripts/kitchen_trace.py --ckpt checkpoints/kitchen/in_training --seed 200000 --episodes 40
-       [--solver ddim --steps 16] [--workers 2] [--json results/kitchen_trace.jsonl]
+       [--solver ddim --steps 16] [--workers 2] [--json results/kitchen_trace.jsonl] [--demos data/kitchen_dart.zarr]
 """
 
 from __future__ import annotations
@@ -76,6 +76,26 @@ def trace(job: tuple[str, int, str, int]) -> dict:
     return {"seed": seed, "tasks": info["tasks_completed"], "grasp": grasp}
 
 
+def demo_closes(path: Path) -> np.ndarray:
+    """The arm's joints [N, 7] at the same close in recorded demos (``falcon collect kitchen``'s zarr): the first
+    open-to-close of the recorded gripper action after the light switch is within the task's threshold of its goal
+    (the observation's first 30 dims are MuJoCo's qpos, robot then objects, so the task's qpos indices apply)."""
+    import zarr
+    from gymnasium_robotics.envs.franka_kitchen.kitchen_env import BONUS_THRESH, OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
+
+    root = zarr.open(str(path), mode="r")
+    obs, action, ends = root["data/obs"][:], root["data/action"][:], root["meta/episode_ends"][:]
+    light, goal = OBS_ELEMENT_INDICES["light switch"], OBS_ELEMENT_GOALS["light switch"]
+    joints = []
+    for start, end in zip(np.r_[0, ends[:-1]], ends, strict=True):
+        o, a = obs[start:end], action[start:end]
+        lit = np.flatnonzero(np.linalg.norm(o[:, light] - goal, axis=1) < BONUS_THRESH)
+        closes = [t for t in range(lit[0] + 1, len(a)) if a[t - 1, 7] > 0 > a[t, 7]] if len(lit) else []
+        if closes:
+            joints.append(o[closes[0], :7])
+    return np.array(joints, dtype=float)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ckpt", required=True)
@@ -85,11 +105,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=16)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None, help="Write one line per episode here.")
+    parser.add_argument("--demos", type=Path, default=None, help="Also the arm at the same close in these demos.")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.workers < 1:
         parser.error(f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}")
-    if not Path(args.ckpt).exists():
-        parser.error(f"checkpoint not found: {args.ckpt}")
+    for path in (Path(args.ckpt), args.demos):
+        if path is not None and not path.exists():
+            parser.error(f"not found: {path}")
     jobs = [(args.ckpt, s, args.solver, args.steps) for s in range(args.seed, args.seed + args.episodes)]
     with get_context("spawn").Pool(args.workers) as pool:
         rows = pool.map(trace, jobs)
@@ -108,6 +130,11 @@ def main(argv: list[str] | None = None) -> int:
             med = np.median([r["grasp"]["offset"] for r in group], axis=0).round(3).tolist()
             joints = np.median([r["grasp"]["joints"] for r in group], axis=0).round(2).tolist()
             print(f"  {name} ({len(group)}): median offset (normal, tangent, z) {med} m, arm joints 1-7 {joints} rad")
+    if args.demos:
+        joints = demo_closes(args.demos)
+        lo, hi = np.percentile(joints, [5, 95], axis=0).round(2).tolist()
+        print(f"  demos ({len(joints)}, {args.demos}): arm joints 1-7 median {np.median(joints, 0).round(2).tolist()}")
+        print(f"    5th percentile {lo}, 95th {hi}")
     return 0
 
 

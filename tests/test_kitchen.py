@@ -238,3 +238,29 @@ def test_the_microwave_trace_finds_the_grasp_and_sorts_the_misses():
         row
     )
     assert probe.classify(grasp) in {"no swing", "off the handle", "on the handle"}
+
+
+def test_the_trace_finds_the_same_close_in_recorded_demos(tmp_path):
+    """``demo_closes``: per demo, the arm's joints at the first open-to-close of the recorded gripper after the light
+    switch is within 0.3 of its goal; a demo without that close is skipped."""
+    import importlib.util as iu
+    from pathlib import Path
+
+    from falcon_cli.dataset import append_episodes
+
+    path = Path(__file__).parents[1] / "scripts" / "kitchen_trace.py"
+    spec = iu.spec_from_file_location("kitchen_trace", path)
+    probe = iu.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    episodes = []
+    for lit_at in (3, None):  # the light switch done from step 3, or never
+        obs = np.zeros((10, 60), np.float32)
+        obs[:, :7] = np.arange(10)[:, None]  # the joints read the step number
+        if lit_at is not None:
+            obs[lit_at:, 17:19] = [-0.69, -0.05]
+        action = np.zeros((10, 9), np.float32)
+        action[:, 7] = [-1, 1, -1, -1, 1, 1, -1, -1, 1, -1]  # closes at steps 2 (before the light), 6 and 9
+        episodes.append({"obs": obs, "action": action})
+    append_episodes(tmp_path / "demos.zarr", episodes, ("obs", "action"))
+    joints = probe.demo_closes(tmp_path / "demos.zarr")
+    assert joints.shape == (1, 7) and (joints[0] == 6).all()

@@ -27,6 +27,8 @@ from .kitchen import ACTION_RAD_PER_S, CONTROL_HZ, MAX_STEPS, KitchenEnv
 STEP_RAD = ACTION_RAD_PER_S / CONTROL_HZ  # the joint travel an action of 1 asks for in one step (0.16 rad)
 OPEN, CLOSED = 1.0, -1.0
 PULL_TO = -1.0  # the microwave door angle (rad) the pull aims at; the task's goal is -0.75
+DOOR_NORMAL = np.array([0.3, -0.96, 0.0]) / np.linalg.norm([0.3, -0.96, 0.0])  # the closed microwave door's outward
+# normal (toward the robot)
 REST = np.array([0.0, -1.1, 0.0, -2.4, 0.0, 1.6, 0.8])  # a comfortable arm posture for the null-space term
 
 
@@ -229,34 +231,29 @@ def microwave_plan(sim: Any) -> list[Waypoint]:
     hinge = sim.data.xpos[door].copy()  # the door body's origin is on the hinge axis
     handle0 = _site(sim, "microhandle_site")
     radial = handle0[:2] - hinge[:2]
-    normal = np.array([0.3, -0.96, 0.0])  # the closed door's outward normal (toward the robot)
-    normal /= np.linalg.norm(normal)
+    normal = DOOR_NORMAL
+    # facing the closed door, the fingers along it; the hand keeps this orientation through the pull (the round bar
+    # turns in the closed fingers): a hand turning with the door runs the wrist (joint 6) into its lower limit near
+    # -0.58 rad, where the bar slips out, 0.17 rad short of the task's -0.75 (done within 0.3 of it: the demos had no
+    # margin). Aimed at -1.0, the door ends near -0.88.
+    grip = frame(-normal, (-normal[1], normal[0], 0.0))
 
     def handle_at(angle: float) -> np.ndarray:
         r = rot_z(angle)[:2, :2] @ radial
         return np.array([hinge[0] + r[0], hinge[1] + r[1], handle0[2]])
 
-    def grip_rot(angle: float) -> np.ndarray:
-        n = rot_z(angle) @ normal
-        t = rot_z(angle) @ np.array([-normal[1], normal[0], 0.0])
-        return frame(-n, t)
-
     def at(angle: float, back: float) -> Callable[[], np.ndarray]:
         return lambda: handle_at(angle) + (rot_z(angle) @ normal) * back
 
     plan = [
-        Waypoint(at(0.0, 0.12), lambda: grip_rot(0.0), OPEN, tol=0.02, steps=50, joint=True),
-        Waypoint(at(0.0, 0.0), lambda: grip_rot(0.0), OPEN, tol=0.008, steps=15, max_lin=0.03),
-        Waypoint(at(0.0, 0.0), lambda: grip_rot(0.0), CLOSED, tol=1.0, steps=6, hold=6),
+        Waypoint(at(0.0, 0.12), lambda: grip, OPEN, tol=0.02, steps=50, joint=True),
+        Waypoint(at(0.0, 0.0), lambda: grip, OPEN, tol=0.008, steps=15, max_lin=0.03),
+        Waypoint(at(0.0, 0.0), lambda: grip, CLOSED, tol=1.0, steps=6, hold=6),
     ]
-    # the hand follows the handle's arc but keeps its orientation (the round bar turns in the closed fingers): a hand
-    # turning with the door runs the wrist (joint 6) into its lower limit near -0.58 rad, where the bar slips out, 0.17
-    # rad short of the task's -0.75 (done within 0.3 of it: the demos had no margin). Aimed at -1.0, the door ends
-    # near -0.88.
-    for angle in np.linspace(-0.14, PULL_TO, 7):
-        plan.append(Waypoint(at(angle, 0.0), lambda: grip_rot(0.0), CLOSED, tol=0.015, steps=8, max_lin=0.04))
-    plan.append(Waypoint(at(PULL_TO, 0.0), lambda: grip_rot(0.0), OPEN, tol=1.0, steps=2, hold=2))
-    plan.append(Waypoint(at(PULL_TO, 0.08), lambda: grip_rot(0.0), OPEN, tol=0.03, steps=5))
+    for angle in np.linspace(-0.14, PULL_TO, 7):  # along the handle's arc about the hinge
+        plan.append(Waypoint(at(angle, 0.0), lambda: grip, CLOSED, tol=0.015, steps=8, max_lin=0.04))
+    plan.append(Waypoint(at(PULL_TO, 0.0), lambda: grip, OPEN, tol=1.0, steps=2, hold=2))
+    plan.append(Waypoint(at(PULL_TO, 0.08), lambda: grip, OPEN, tol=0.03, steps=5))
     return plan
 
 

@@ -24,7 +24,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-NORMAL = np.array([0.3, -0.96, 0.0]) / np.linalg.norm([0.3, -0.96, 0.0])  # the closed door's outward normal
+from envs.kitchen_expert import DOOR_NORMAL as NORMAL  # noqa: E402  (the closed door's outward normal)
+
 TANGENT = np.array([-NORMAL[1], NORMAL[0], 0.0])
 ON_HANDLE_M = 0.03
 

@@ -235,7 +235,7 @@ def microwave_plan(sim: Any) -> list[Waypoint]:
     # facing the closed door, the fingers along it; the hand keeps this orientation through the pull (the round bar
     # turns in the closed fingers): a hand turning with the door runs the wrist (joint 6) into its lower limit near
     # -0.58 rad, where the bar slips out, 0.17 rad short of the task's -0.75 (done within 0.3 of it: the demos had no
-    # margin). Aimed at -1.0, the door ends near -0.88.
+    # margin). Aimed at -1.0, the door goes past -0.75.
     grip = frame(-normal, (-normal[1], normal[0], 0.0))
 
     def handle_at(angle: float) -> np.ndarray:

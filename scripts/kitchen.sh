@@ -31,7 +31,7 @@ add_demos data/kitchen.zarr "$DATA" 300 --seed 1000 --noise 0.2
 # --noise 0.2 (add_demos "$DATA" data/kitchen_dart2.zarr 300 --seed 1415 --noise 0.2: 300 kept of the 418 seeds
 # 1415-1832, 77,277 steps; 900 demos; 4,800 steps in 21.6 min, loss 0.0241): 100/97/57/12%.
 # The expert changed after these weights (2026-12-25, the microwave pull: the hand keeps its orientation, aimed at
-# -1.0 rad; the demos before left the door 0.17-0.19 rad short of its goal): the weights' demos came from the expert
+# -1.0 rad; the clean demos before left the door 0.17-0.20 rad from its goal): the weights' demos came from the expert
 # as it was at commit e61c7cc (`git show e61c7cc:envs/kitchen_expert.py`), so a rerun of this script now makes other
 # demos (clean 300/300, 70,654 steps; perturbed 300 kept of the 330 seeds 1000-1329, 76,467 steps). Tried and not
 # kept: a stage 4 on those (--init stage 3 as above, --steps 8000 --minutes 40 --lr 1e-4 on the new 600 demos; all

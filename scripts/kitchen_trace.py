@@ -9,6 +9,8 @@ handle (within 3 cm: the grasp or the pull failed). The episodes run on past the
 
 Usage: .venv/bin/python scripts/kitchen_trace.py --ckpt checkpoints/kitchen/in_training --seed 200000 --episodes 40
        [--solver ddim --steps 16] [--workers 2] [--json results/kitchen_trace.jsonl] [--demos data/kitchen_dart.zarr]
+With ``--demos`` (alone or not) it reports the same close in recorded demos and how near they bring the door to its
+goal.
 """
 
 from __future__ import annotations
@@ -97,9 +99,22 @@ def demo_closes(path: Path) -> np.ndarray:
     return np.array(joints, dtype=float)
 
 
+def door_shortfall(path: Path) -> np.ndarray:
+    """Per recorded demo, how far the microwave door's angle stays from its goal at its closest (rad; the task counts
+    within ``BONUS_THRESH``, 0.3): the margin the demos show the policy."""
+    import zarr
+    from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
+
+    root = zarr.open(str(path), mode="r")
+    obs, ends = root["data/obs"][:], root["meta/episode_ends"][:]
+    door, goal = OBS_ELEMENT_INDICES["microwave"], OBS_ELEMENT_GOALS["microwave"]
+    gaps = np.linalg.norm(obs[:, door] - goal, axis=1)
+    return np.array([gaps[start:end].min() for start, end in zip(np.r_[0, ends[:-1]], ends, strict=True)])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--ckpt", required=True)
+    parser.add_argument("--ckpt", default=None, help="The policy to trace (leave out with --demos: the demos only).")
     parser.add_argument("--seed", type=int, default=200000)
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--solver", default="ddim")
@@ -110,9 +125,26 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.workers < 1:
         parser.error(f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}")
-    for path in (Path(args.ckpt), args.demos):
-        if path is not None and not path.exists():
+    if args.ckpt is None and args.demos is None:
+        parser.error("give --ckpt, --demos or both")
+    for path in (args.ckpt and Path(args.ckpt), args.demos):
+        if path and not path.exists():
             parser.error(f"not found: {path}")
+    if args.ckpt:
+        report_policy(args)
+    if args.demos:
+        joints, short = demo_closes(args.demos), door_shortfall(args.demos)
+        lo, hi = np.percentile(joints, [5, 95], axis=0).round(2).tolist()
+        print(f"demos ({len(short)}, {args.demos}): the door's closest approach to its goal, 5th / 50th / 95th / max")
+        print(f"  {' / '.join(f'{x:.3f}' for x in np.percentile(short, [5, 50, 95, 100]))} rad (the task: within 0.3)")
+        median = np.median(joints, 0).round(2).tolist()
+        print(f"  the arm at the microwave close ({len(joints)}): joints 1-7 median {median}")
+        print(f"    5th percentile {lo}, 95th {hi}")
+    return 0
+
+
+def report_policy(args: argparse.Namespace) -> None:
+    """Run the traced episodes and print the misses by kind (``--json``: one line per episode)."""
     jobs = [(args.ckpt, s, args.solver, args.steps) for s in range(args.seed, args.seed + args.episodes)]
     with get_context("spawn").Pool(args.workers) as pool:
         rows = pool.map(trace, jobs)
@@ -131,12 +163,6 @@ def main(argv: list[str] | None = None) -> int:
             med = np.median([r["grasp"]["offset"] for r in group], axis=0).round(3).tolist()
             joints = np.median([r["grasp"]["joints"] for r in group], axis=0).round(2).tolist()
             print(f"  {name} ({len(group)}): median offset (normal, tangent, z) {med} m, arm joints 1-7 {joints} rad")
-    if args.demos:
-        joints = demo_closes(args.demos)
-        lo, hi = np.percentile(joints, [5, 95], axis=0).round(2).tolist()
-        print(f"  demos ({len(joints)}, {args.demos}): arm joints 1-7 median {np.median(joints, 0).round(2).tolist()}")
-        print(f"    5th percentile {lo}, 95th {hi}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -242,7 +242,8 @@ def test_the_microwave_trace_finds_the_grasp_and_sorts_the_misses():
 
 def test_the_trace_finds_the_same_close_in_recorded_demos(tmp_path):
     """``demo_closes``: per demo, the arm's joints at the first open-to-close of the recorded gripper after the light
-    switch is within 0.3 of its goal; a demo without that close is skipped."""
+    switch is within 0.3 of its goal; a demo without that close is skipped. ``door_shortfall``: per demo, how near
+    the microwave door came to its goal."""
     import importlib.util as iu
     from pathlib import Path
 
@@ -258,9 +259,11 @@ def test_the_trace_finds_the_same_close_in_recorded_demos(tmp_path):
         obs[:, :7] = np.arange(10)[:, None]  # the joints read the step number
         if lit_at is not None:
             obs[lit_at:, 17:19] = [-0.69, -0.05]
+            obs[7:, 22] = -0.5  # the microwave door opened to -0.5: 0.25 from its goal
         action = np.zeros((10, 9), np.float32)
         action[:, 7] = [-1, 1, -1, -1, 1, 1, -1, -1, 1, -1]  # closes at steps 2 (before the light), 6 and 9
         episodes.append({"obs": obs, "action": action})
     append_episodes(tmp_path / "demos.zarr", episodes, ("obs", "action"))
     joints = probe.demo_closes(tmp_path / "demos.zarr")
     assert joints.shape == (1, 7) and (joints[0] == 6).all()
+    np.testing.assert_allclose(probe.door_shortfall(tmp_path / "demos.zarr"), [0.25, 0.75], atol=1e-6)

@@ -101,7 +101,9 @@ def demo_closes(path: Path) -> np.ndarray:
 
 def door_shortfall(path: Path) -> np.ndarray:
     """Per recorded demo, how far the microwave door's angle stays from its goal at its closest (rad; the task counts
-    within ``BONUS_THRESH``, 0.3): the margin the demos show the policy."""
+    within ``BONUS_THRESH``, 0.3): the margin the demos show the policy. From the recorded observations, each taken
+    before its step's action (and with the env's observation noise), so a demo whose last task is done on its last
+    step may read a little over 0.3."""
     import zarr
     from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
 

@@ -19,8 +19,10 @@ import argparse
 import json
 import sys
 from collections import Counter
+from collections.abc import Callable
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,26 +50,38 @@ def classify(grasp: dict | None) -> str:
 
 
 def trace(job: tuple[str, int, str, int]) -> dict:
-    """One episode: its tasks and the microwave grasp (step, offset [normal, tangent, z] in m, the arm's joints)."""
+    """One episode of the checkpoint (plain ``solver``-``steps``) from ``reset(seed)``: ``follow``'s record."""
     ckpt, seed, solver, steps = job
-    import mujoco
     import torch
 
     torch.set_num_threads(1)
     from checkpoints import load_policy
     from envs.kitchen import KitchenEnv
-    from envs.kitchen_expert import _site
     from wrappers import FalconActionChunkWrapper
 
     env = KitchenEnv(terminate_on_success=False)
-    obs, info = env.reset(seed=seed)
-    agent = FalconActionChunkWrapper(load_policy(ckpt), solver, steps, falcon=None, seed=seed)
-    agent.reset(seed=seed)
+    try:
+        obs, _ = env.reset(seed=seed)
+        agent = FalconActionChunkWrapper(load_policy(ckpt), solver, steps, falcon=None, seed=seed)
+        agent.reset(seed=seed)
+        return {"seed": seed, **follow(env, obs, agent.act)}
+    finally:
+        env.close()
+
+
+def follow(env: Any, obs: np.ndarray, act: Callable[[np.ndarray], np.ndarray], max_steps: int = 280) -> dict:
+    """Step ``env`` (a reset ``KitchenEnv``) with ``act`` to ``max_steps``; its tasks and the microwave grasp (step,
+    offset [normal, tangent, z] in m from the handle, the arm's joints; None if the gripper never closed after the
+    light switch)."""
+    import mujoco
+
+    from envs.kitchen_expert import _site
+
     sim = env.sim
     site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "end_effector")
-    prev, grasp = None, None
-    for t in range(280):
-        action = agent.act(obs)
+    prev, grasp, info = None, None, {"tasks_completed": []}
+    for t in range(max_steps):
+        action = act(obs)
         obs, _, _, _, info = env.step(action)
         if grasp is None and prev is not None and prev > 0 > action[7] and "light switch" in info["tasks_completed"]:
             v = sim.data.site_xpos[site] - _site(sim, "microhandle_site")
@@ -75,8 +89,7 @@ def trace(job: tuple[str, int, str, int]) -> dict:
             joints = [round(float(q), 3) for q in sim.data.qpos[:7]]
             grasp = {"step": t, "offset": offset, "base": joints[0], "joints": joints}
         prev = float(action[7])
-    env.close()
-    return {"seed": seed, "tasks": info["tasks_completed"], "grasp": grasp}
+    return {"tasks": list(info["tasks_completed"]), "grasp": grasp}
 
 
 def demo_closes(path: Path) -> np.ndarray:

@@ -217,27 +217,34 @@ def test_the_experts_pull_opens_the_microwave_well_past_its_goal():
 
 
 def test_the_microwave_trace_finds_the_grasp_and_sorts_the_misses():
-    """``scripts/kitchen_trace.py``: an episode of the in-training checkpoint (DDIM-16, seed 200001: it does the
-    light switch, then closes the gripper at the microwave) gives its tasks and the grasp; the classification's
-    examples run."""
+    """``scripts/kitchen_trace.py``: following the expert, the first open-to-close after the light switch is its
+    microwave grasp, on the handle (within millimetres, the arm swung round); a checkpoint's episode gives the same
+    record (DDIM-2 on the in-training checkpoint: its outcome is not asserted, rollouts differ between CPUs); the
+    classification's examples run."""
     import doctest
     import importlib.util as iu
     from pathlib import Path
 
     from checkpoints import bundled
+    from envs.kitchen import KitchenEnv
+    from envs.kitchen_expert import KitchenExpert
 
     path = Path(__file__).parents[1] / "scripts" / "kitchen_trace.py"
     spec = iu.spec_from_file_location("kitchen_trace", path)
     probe = iu.module_from_spec(spec)
     spec.loader.exec_module(probe)
     assert doctest.testmod(probe).failed == 0
-    row = probe.trace((str(bundled("kitchen") / "in_training"), 200001, "ddim", 16))
-    assert row["seed"] == 200001 and "light switch" in row["tasks"], row
+    env = KitchenEnv(terminate_on_success=False)
+    obs, _ = env.reset(seed=0)
+    expert = KitchenExpert(env)
+    row = probe.follow(env, obs, lambda _: expert.act())
+    env.close()
     grasp = row["grasp"]
-    assert grasp is not None and len(grasp["offset"]) == 3 and len(grasp["joints"]) == 7 and 0 < grasp["step"] < 280, (
-        row
-    )
-    assert probe.classify(grasp) in {"no swing", "off the handle", "on the handle"}
+    assert len(row["tasks"]) == 4 and grasp is not None and 190 < grasp["step"] < 230, row
+    assert np.linalg.norm(grasp["offset"]) < 0.01 and len(grasp["joints"]) == 7 and grasp["base"] > 1.0, row
+    assert probe.classify(grasp) == "on the handle"
+    row = probe.trace((str(bundled("kitchen") / "in_training"), 200001, "ddim", 2))
+    assert row["seed"] == 200001 and set(row["tasks"]) <= {"kettle", "bottom burner", "light switch", "microwave"}
 
 
 def test_the_trace_finds_the_same_close_in_recorded_demos(tmp_path):

@@ -93,7 +93,7 @@ def policy_from_files(files: dict[str, bytes]) -> DiffusionPolicy:
     with tempfile.TemporaryDirectory() as tmp:
         for name, data in files.items():
             (Path(tmp) / name).write_bytes(data)
-        return load_policy(Path(tmp) if "config.json" in files else Path(tmp) / next(iter(files)))
+        return load_policy(Path(tmp) if OUR_FILES[0] in files else Path(tmp) / next(iter(files)))
 
 
 def bundled(env: str) -> Path:

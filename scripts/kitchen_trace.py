@@ -19,7 +19,7 @@ import argparse
 import json
 import sys
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from envs.kitchen import MAX_STEPS  # noqa: E402
 from envs.kitchen_expert import DOOR_NORMAL as NORMAL  # noqa: E402  (the closed door's outward normal)
 
 TANGENT = np.array([-NORMAL[1], NORMAL[0], 0.0])
@@ -69,7 +70,7 @@ def trace(job: tuple[str, int, str, int]) -> dict:
         env.close()
 
 
-def follow(env: Any, obs: np.ndarray, act: Callable[[np.ndarray], np.ndarray], max_steps: int = 280) -> dict:
+def follow(env: Any, obs: np.ndarray, act: Callable[[np.ndarray], np.ndarray], max_steps: int = MAX_STEPS) -> dict:
     """Step ``env`` (a reset ``KitchenEnv``) with ``act`` to ``max_steps``; its tasks and the microwave grasp (step,
     offset [normal, tangent, z] in m from the handle, the arm's joints; None if the gripper never closed after the
     light switch)."""
@@ -92,19 +93,25 @@ def follow(env: Any, obs: np.ndarray, act: Callable[[np.ndarray], np.ndarray], m
     return {"tasks": list(info["tasks_completed"]), "grasp": grasp}
 
 
+def _demos(path: Path, keys: tuple[str, ...]) -> Iterator[dict[str, np.ndarray]]:
+    """Recorded demos (``falcon collect kitchen``'s zarr, read by ``read_episodes``) one by one, as arrays by key."""
+    from falcon_cli.dataset import read_episodes
+
+    arrays, ends, _ = read_episodes(path, keys)
+    for start, end in zip(np.r_[0, ends[:-1]], ends, strict=True):
+        yield {k: v[start:end] for k, v in arrays.items()}
+
+
 def demo_closes(path: Path) -> np.ndarray:
-    """The arm's joints [N, 7] at the same close in recorded demos (``falcon collect kitchen``'s zarr): the first
-    open-to-close of the recorded gripper action after the light switch is within the task's threshold of its goal
-    (the observation's first 30 dims are MuJoCo's qpos, robot then objects, so the task's qpos indices apply)."""
-    import zarr
+    """The arm's joints [N, 7] at the same close in recorded demos: the first open-to-close of the recorded gripper
+    action after the light switch is within the task's threshold of its goal (the observation's first 30 dims are
+    MuJoCo's qpos, robot then objects, so the task's qpos indices apply)."""
     from gymnasium_robotics.envs.franka_kitchen.kitchen_env import BONUS_THRESH, OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
 
-    root = zarr.open(str(path), mode="r")
-    obs, action, ends = root["data/obs"][:], root["data/action"][:], root["meta/episode_ends"][:]
     light, goal = OBS_ELEMENT_INDICES["light switch"], OBS_ELEMENT_GOALS["light switch"]
     joints = []
-    for start, end in zip(np.r_[0, ends[:-1]], ends, strict=True):
-        o, a = obs[start:end], action[start:end]
+    for demo in _demos(path, ("obs", "action")):
+        o, a = demo["obs"], demo["action"]
         lit = np.flatnonzero(np.linalg.norm(o[:, light] - goal, axis=1) < BONUS_THRESH)
         closes = [t for t in range(lit[0] + 1, len(a)) if a[t - 1, 7] > 0 > a[t, 7]] if len(lit) else []
         if closes:
@@ -117,14 +124,10 @@ def door_shortfall(path: Path) -> np.ndarray:
     within ``BONUS_THRESH``, 0.3): the margin the demos show the policy. From the recorded observations, each taken
     before its step's action (and with the env's observation noise), so a demo whose last task is done on its last
     step may read a little over 0.3."""
-    import zarr
     from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS, OBS_ELEMENT_INDICES
 
-    root = zarr.open(str(path), mode="r")
-    obs, ends = root["data/obs"][:], root["meta/episode_ends"][:]
     door, goal = OBS_ELEMENT_INDICES["microwave"], OBS_ELEMENT_GOALS["microwave"]
-    gaps = np.linalg.norm(obs[:, door] - goal, axis=1)
-    return np.array([gaps[start:end].min() for start, end in zip(np.r_[0, ends[:-1]], ends, strict=True)])
+    return np.array([np.linalg.norm(d["obs"][:, door] - goal, axis=1).min() for d in _demos(path, ("obs",))])
 
 
 def main(argv: list[str] | None = None) -> int:
